@@ -15,9 +15,12 @@ import dataclasses
 import math
 import re
 from dataclasses import dataclass, field
-from typing import Any, get_args, get_origin, get_type_hints
+from typing import Any, Optional, get_args, get_origin, get_type_hints
 
 from .errors import ConfigError
+
+# The dataclass fields say Optional[X], not `X | None`: _from_dict resolves them with
+# typing.get_type_hints, which evaluates the annotation strings and fails on Python 3.9.
 
 __all__ = [
     "DIALECTS",
@@ -107,8 +110,8 @@ class Mix:
 
     name: str
     ratios: tuple[float, ...]
-    measured_color: str | None = field(default=None, metadata={"color": True})
-    measured_date: str | None = None
+    measured_color: Optional[str] = field(default=None, metadata={"color": True})
+    measured_date: Optional[str] = None
 
     def normalised(self) -> tuple[float, ...]:
         """The ratios scaled to sum 1."""
@@ -180,11 +183,11 @@ class PlacementParams:
     / ``center_y_mm`` of ``None`` centre it on the bed.
     """
 
-    width_mm: float | None = field(default=None, metadata=_rng(1, 2000))
-    height_mm: float | None = field(default=None, metadata=_rng(1, 2000))
+    width_mm: Optional[float] = field(default=None, metadata=_rng(1, 2000))
+    height_mm: Optional[float] = field(default=None, metadata=_rng(1, 2000))
     fit_margin_mm: float = field(default=10.0, metadata=_rng(0, 500))
-    center_x_mm: float | None = field(default=None, metadata=_rng(-2000, 2000))
-    center_y_mm: float | None = field(default=None, metadata=_rng(-2000, 2000))
+    center_x_mm: Optional[float] = field(default=None, metadata=_rng(-2000, 2000))
+    center_y_mm: Optional[float] = field(default=None, metadata=_rng(-2000, 2000))
     #: Mirror left-right, for paintings shown from the build-plate side.
     mirror: bool = False
 
@@ -233,7 +236,7 @@ class SwitchAheadParams:
 
     points_single: int = field(default=15, metadata=_rng(0, 1000))
     points_mixed: int = field(default=35, metadata=_rng(0, 1000))
-    transition_volume_mm3: float | None = field(default=None, metadata=_rng(0, 1000))
+    transition_volume_mm3: Optional[float] = field(default=None, metadata=_rng(0, 1000))
 
 
 @dataclass(frozen=True)
