@@ -14,8 +14,11 @@ movements below the resolution produce no output).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from functools import lru_cache
 from typing import TextIO
+
+import numpy as np
 
 __all__ = ["E_DIGITS", "XYZ_DIGITS", "XYZ_EPSILON_MM", "GcodeFormatter", "format_number"]
 
@@ -182,6 +185,112 @@ class GcodeFormatter:
                 self.feed_mm_min = feed
         self.line(" ".join(parts))
         return written_e if written_e is not None else 0.0
+
+    def quantise_xy(self, values: np.ndarray) -> np.ndarray:
+        """Coordinates as they will be written (rounded to :data:`XYZ_DIGITS`).
+
+        The writer measures lengths and times on these, so they are the
+        lengths the printer and OctoPrint's analysis read from the file.
+        """
+        return np.round(values, XYZ_DIGITS)
+
+    def carry_e(self, amounts_mm: np.ndarray) -> tuple[np.ndarray, float]:
+        """Relative ``E`` words for consecutive extruding moves, with the carry.
+
+        Each written value is the difference of the rounded running total
+        (plus the rounding left over by earlier moves), so rounding never
+        accumulates; what is left is kept for the next extruding move.
+
+        Parameters
+        ----------
+        amounts_mm
+            Filament asked for, one value per move (mm).
+
+        Returns
+        -------
+        words : numpy.ndarray
+            The ``E`` of each move, rounded to :data:`E_DIGITS`.
+        total : float
+            The filament these words add up to (mm).
+
+        Examples
+        --------
+        >>> import io
+        >>> f = GcodeFormatter(io.StringIO())
+        >>> words, total = f.carry_e(np.array([0.000004] * 3))
+        >>> words.tolist(), total, round(f.e_residual, 9)
+        ([0.0, 1e-05, 0.0], 1e-05, 2e-06)
+        """
+        if len(amounts_mm) == 0:
+            return np.zeros(0), 0.0
+        running = np.cumsum(amounts_mm) + self.e_residual
+        written = np.round(running, E_DIGITS)
+        total = float(written[-1])
+        self.e_residual = float(running[-1]) - total
+        return np.diff(written, prepend=0.0), total
+
+    def g1_xy(
+        self,
+        xs: Sequence[float],
+        ys: Sequence[float],
+        es: Sequence[float],
+        feeds_mm_min: Sequence[int],
+    ) -> None:
+        """Write a run of ``G1`` moves in the XY plane, only the words that change.
+
+        The fast path for a whole path (PrusaSlicer's ``GCodeG1Formatter``
+        plays the same part): one call per run of moves instead of one
+        :meth:`move` per point, written at once.
+
+        Parameters
+        ----------
+        xs, ys
+            Quantised targets (from :meth:`quantise_xy`), one per move.
+        es
+            Relative ``E`` of each move (from :meth:`carry_e`, or a wipe's
+            share of a retraction); ``0.0`` writes no ``E``.
+        feeds_mm_min
+            Feed rate of each move in mm/min (``F`` is written when it changes).
+
+        Notes
+        -----
+        A move whose target equals the last written position is dropped; its
+        ``E`` must be zero (a quantised zero-length move extrudes nothing).
+
+        Examples
+        --------
+        >>> import io
+        >>> out = io.StringIO()
+        >>> f = GcodeFormatter(out)
+        >>> f.x, f.y = 0.0, 0.0
+        >>> f.g1_xy([1.0, 1.0, 1.0, 2.0], [0.0, 0.0, 0.5, 0.5],
+        ...         [0.1, 0.0, 0.05, -1.0], [1200, 1200, 1200, 600])
+        >>> print(out.getvalue(), end="")
+        G1 X1 E0.1 F1200
+        G1 Y0.5 E0.05
+        G1 X2 E-1 F600
+        """
+        lines: list[str] = []
+        append = lines.append
+        lastx, lasty, feed = self.x, self.y, self.feed_mm_min
+        for x, y, e, fd in zip(xs, ys, es, feeds_mm_min):
+            if x == lastx and y == lasty:
+                continue
+            line = "G1"
+            if x != lastx:
+                line += " X" + format_xyz(x)
+                lastx = x
+            if y != lasty:
+                line += " Y" + format_xyz(y)
+                lasty = y
+            if e != 0.0:
+                line += " E" + format_e(e)
+            if fd != feed:
+                line += f" F{fd}"
+                feed = fd
+            append(line)
+        self.lines_bulk(lines)
+        self.x, self.y, self.feed_mm_min = lastx, lasty, feed
 
     def forget_position(self) -> None:
         """After user G-code (homing, a park macro) the position is unknown."""

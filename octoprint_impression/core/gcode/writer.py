@@ -64,7 +64,7 @@ from ..progress import Progress
 from ..toolpath.model import Path, Toolpath
 from .dialects import get_dialect, normalised_ratios
 from .estimate import Box, GcodeStats, InletUsage, move_time_s, move_times_s
-from .format import XYZ_DIGITS, GcodeFormatter, format_e, format_number, format_xyz
+from .format import E_DIGITS, XYZ_DIGITS, GcodeFormatter, format_number
 
 __all__ = [
     "PRIME_KEEP_OUT_MM",
@@ -513,64 +513,38 @@ class GcodeWriter:
                     p_switch = pos
                 else:
                     p_wipe = pos
-        qx = np.round(xs, XYZ_DIGITS)
-        qy = np.round(ys, XYZ_DIGITS)
+        qx = f.quantise_xy(xs)
+        qy = f.quantise_xy(ys)
         qx[0], qy[0] = f.x, f.y  # where the travel left us, to the digit
         d = np.hypot(np.diff(qx), np.diff(qy))
         n_seg = len(d)
         split = n_seg if p_wipe is None else p_wipe  # segments before it extrude
 
-        # Extrusion: written E is the difference of the rounded running total,
-        # so rounding never accumulates (and the formatter's carry is kept).
+        # Extrusion: the formatter rounds and carries (rounding never accumulates).
         ext = d[:split]
-        running = np.cumsum(ext * e_per_mm) + f.e_residual
-        written = np.round(running, 5)
-        e_ext = np.diff(written, prepend=0.0)
-        ext_total = float(written[-1]) if split else 0.0
-        f.e_residual = (float(running[-1]) - ext_total) if split else f.e_residual
+        e_ext, ext_total = f.carry_e(ext * e_per_mm)
 
         wipe = d[split:]
         wipe_total = float(np.cumsum(wipe)[-1]) if len(wipe) else 0.0
         if wipe_total > 0.0:
             wipe_speed = max(1.0, min(speed, self.retract_speed * wipe_total / self.retract_mm))
-            target = np.round(-self.retract_mm * (np.cumsum(wipe) / wipe_total), 5)
+            target = np.round(-self.retract_mm * (np.cumsum(wipe) / wipe_total), E_DIGITS)
             e_wipe = np.diff(target, prepend=0.0)
         else:
             wipe_speed = speed
             e_wipe = np.zeros(0)
         e_all = np.concatenate([e_ext, e_wipe]).tolist()
+        feeds = [int(round(speed * 60.0))] * split
+        feeds += [int(round(wipe_speed * 60.0))] * (n_seg - split)
 
-        ext_feed = int(round(speed * 60.0))
-        wipe_feed = int(round(wipe_speed * 60.0))
-        lines: list[str] = []
-        lastx, lasty, feed = f.x, f.y, f.feed_mm_min
-        qxl, qyl, dl = qx.tolist(), qy.tolist(), d.tolist()
+        # The moves, with the switch-ahead select between point p_switch-1 and p_switch.
         mix_before = self.mix
-        append = lines.append
-        for j in range(n_seg):
-            if j == p_switch:
-                lines.extend(self.dialect.select(switch_mix))  # type: ignore[arg-type]
-            if dl[j] == 0.0:
-                continue
-            x, y, e = qxl[j + 1], qyl[j + 1], e_all[j]
-            line = "G1"
-            if x != lastx:
-                line += " X" + format_xyz(x)
-                lastx = x
-            if y != lasty:
-                line += " Y" + format_xyz(y)
-                lasty = y
-            if e != 0.0:
-                line += " E" + format_e(e)
-            fd = ext_feed if j < split else wipe_feed
-            if fd != feed:
-                line += f" F{fd}"
-                feed = fd
-            append(line)
-        if p_switch is not None and p_switch >= n_seg:
-            lines.extend(self.dialect.select(switch_mix))  # type: ignore[arg-type]
-        f.lines_bulk(lines)
-        f.x, f.y, f.feed_mm_min = lastx, lasty, feed
+        qxl, qyl = qx[1:].tolist(), qy[1:].tolist()
+        cut = n_seg if p_switch is None else min(p_switch, n_seg)
+        f.g1_xy(qxl[:cut], qyl[:cut], e_all[:cut], feeds[:cut])
+        if p_switch is not None:
+            f.lines_bulk(self.dialect.select(switch_mix))  # type: ignore[arg-type]
+            f.g1_xy(qxl[cut:], qyl[cut:], e_all[cut:], feeds[cut:])
 
         # Measurements.
         if p_switch is not None:
