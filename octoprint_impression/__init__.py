@@ -16,6 +16,28 @@ __plugin_description__ = (
 )
 __plugin_license__ = "AGPLv3"
 
+#: OctoPrint's default tab order with the Impression tab after the GCode Viewer.  The tab bar
+#: has room for about 560 px beside the sidebar at every desktop width (OctoPrint's layout is
+#: 940 px wide, and bootstrap-tabdrop keeps 56 px for its "more" menu), which the five core
+#: tabs nearly fill; a plugin tab is appended last and so lands in the overflow menu.  An
+#: overlay only changes the default: an order the user set under Appearance still wins.
+__plugin_settings_overlay__ = {
+    "appearance": {
+        "components": {
+            "order": {
+                "tab": [
+                    "temperature",
+                    "control",
+                    "plugin_gcodeviewer",
+                    "plugin_impression",
+                    "terminal",
+                    "timelapse",
+                ]
+            }
+        }
+    }
+}
+
 
 def __plugin_load__() -> None:
     from .plugin import ImpressionPlugin, plugin_hooks
