@@ -41,22 +41,34 @@ from . import color
 from .config import Settings
 from .errors import NothingToPrint
 from .image.cleanup import merge_small_regions, remove_strands
-from .image.grid import grid_spec, resample
+from .image.grid import GridSpec, grid_spec, resample
 from .image.io import LoadedImage, load_image
-from .image.mapping import choose_mixes, map_distinct, map_nearest
+from .image.mapping import (
+    AUTO_BUDGET,
+    PerceptualMap,
+    choose_mixes,
+    fit_perceptual,
+    map_distinct,
+    map_nearest,
+)
 from .image.order import color_order
 from .image.quantize import weighted_kmeans
-from .image.segment import DEFAULT_METHOD, superpixels
+from .image.segment import DEFAULT_METHOD, Superpixels, superpixels
 from .palette import gamut_mixes, palette_colors, plan_mixes
 from .plan import NO_PAINT, ColorPlan, PlanMix
 from .progress import Progress
 
 __all__ = [
+    "PreparedPicture",
+    "assign_superpixels",
     "auto_candidates",
+    "intent_targets",
     "load_for_settings",
     "make_color_plan",
+    "plan_candidates",
     "plan_preview_rgba",
     "plan_to_png",
+    "prepare_picture",
 ]
 
 # Progress slices of the stages (fractions of the whole job).
@@ -172,42 +184,35 @@ def load_for_settings(
     return load_image(image, max_pixels=settings.image.max_pixels, min_size=needed)
 
 
-def make_color_plan(
+@dataclass(frozen=True)
+class PreparedPicture:
+    """The picture on the print grid with its superpixels: what every plan of it shares.
+
+    Nothing here depends on the palette, so one SLIC pass serves any number of
+    palettes (the spool suggestion plans one picture for many sets of filaments).
+    """
+
+    image8: _Palettised
+    spec: GridSpec
+    sp: Superpixels
+    source_size: tuple[int, int]
+
+
+def prepare_picture(
     image: str | os.PathLike[str] | LoadedImage,
     settings: Settings,
     progress: Progress = Progress(),
-) -> ColorPlan:
-    """Turn an image into a ColorPlan (cells, mixes, print order, stats).
-
-    Parameters
-    ----------
-    image
-        A file name (loaded with ``settings.image.max_pixels``) or a LoadedImage.
-    settings
-        Palette, image, placement, print (line width) and machine (bed) settings.
-    progress
-        Progress slice and cancel check.
-
-    Returns
-    -------
-    ColorPlan
+    times: dict[str, float] | None = None,
+) -> PreparedPicture:
+    """Load, resample and segment a picture (stages load, resample, superpixels).
 
     Raises
     ------
-    ImageError
-        For an unreadable image.
-    PlacementError
-        For a painting that does not fit the bed or is too small or too large.
-    ConfigError
-        For ``distinct`` with more clusters than mixes.
-    NothingToPrint
-        When no cell is at least half opaque.
-    Cancelled
-        When ``progress.is_cancelled()`` turned true.
+    ImageError, PlacementError, NothingToPrint, Cancelled
+        As :func:`make_color_plan`.
     """
-    opts = settings.image
     stages = _Stages(progress)
-
+    opts = settings.image
     stages.start("load")
     img = load_for_settings(image, settings)
     stages.stop()
@@ -235,34 +240,140 @@ def make_color_plan(
         method=DEFAULT_METHOD,
     )
     stages.stop()
+    if times is not None:
+        times.update(stages.times)
+    return PreparedPicture(image8, spec, sp, tuple(img.source_size))  # type: ignore[arg-type]
 
+
+def plan_candidates(settings: Settings) -> tuple[PlanMix, ...]:
+    """The mixes a plan may use: the gamut for ``auto``, else the palette's mixes."""
+    if settings.image.palette_mode == "auto":
+        return auto_candidates(settings)
+    return palette_colors(settings.palette)
+
+
+def intent_targets(
+    sp: Superpixels, candidates_lab: np.ndarray, intent: str
+) -> tuple[np.ndarray, PerceptualMap | None]:
+    """The colours the superpixels aim at under a rendering intent.
+
+    ``colorimetric``: their means as they are; ``perceptual``: mapped into the
+    gamut of ``candidates_lab`` (:func:`~.image.mapping.fit_perceptual`).
+    """
+    if intent != "perceptual" or sp.count == 0:
+        return sp.mean_lab, None
+    pmap = fit_perceptual(sp.mean_lab, sp.sizes, candidates_lab)
+    return pmap(sp.mean_lab), pmap
+
+
+def assign_superpixels(
+    sp: Superpixels,
+    targets: np.ndarray,
+    candidates_lab: np.ndarray,
+    settings: Settings,
+    progress: Progress = Progress(),
+    budget: int = AUTO_BUDGET,
+) -> tuple[np.ndarray, dict[str, Any]]:
+    """Choose the mixes, then give every superpixel its nearest chosen mix.
+
+    ``auto`` chooses ``k`` candidates (:func:`~.image.mapping.choose_mixes`);
+    ``nearest`` runs k-means on the targets and maps each cluster centre onto
+    its nearest mix.  Either way the chosen mixes play the role of cluster
+    centres: each superpixel then takes the chosen mix nearest to its own
+    target (ΔE00), so a cluster whose mean lies between two mixes no longer
+    drags all its superpixels onto one of them.  ``distinct`` keeps one mix
+    per cluster (all different, :func:`~.image.mapping.map_distinct`): that
+    is what the mode is for.
+
+    Returns
+    -------
+    sp_mix, extra
+        Candidate index per superpixel, and figures for the plan's stats.
+    """
+    opts = settings.image
     extra: dict[str, Any] = {}
-    sub = stages.start("cluster")
     if opts.palette_mode == "auto":
-        candidates = auto_candidates(settings)
-        cand_lab = np.array([m.lab for m in candidates])
-        chosen, cost = choose_mixes(sp.mean_lab, sp.sizes, cand_lab, opts.k, sub)
-        n_clusters = int(chosen.size)
+        chosen, cost = choose_mixes(
+            targets, sp.sizes, candidates_lab, opts.k, progress.sub(0, 0.9), budget=budget
+        )
+        extra["clusters"] = int(chosen.size)
+        # The search's own objective: weighted mean ΔE00 of the binned superpixel targets.
+        extra["auto_search_delta_e00"] = round(cost, 4)
+    else:
+        clusters = weighted_kmeans(
+            targets, sp.sizes, opts.k, seed=opts.seed, progress=progress.sub(0, 0.8)
+        )
+        extra["clusters"] = int(clusters.centers.shape[0])
+        if opts.palette_mode == "distinct":
+            # One different mix per cluster is this mode's promise; reassigning
+            # superpixels to their nearest chosen mix would undo it.
+            progress.report(1.0)
+            return map_distinct(clusters.centers, candidates_lab)[clusters.labels], extra
+        chosen = np.unique(map_nearest(clusters.centers, candidates_lab))
+    progress.check()
+    sp_mix = chosen[map_nearest(targets, candidates_lab[chosen])]
+    progress.report(1.0)
+    return sp_mix, extra
+
+
+def make_color_plan(
+    image: str | os.PathLike[str] | LoadedImage | PreparedPicture,
+    settings: Settings,
+    progress: Progress = Progress(),
+) -> ColorPlan:
+    """Turn an image into a ColorPlan (cells, mixes, print order, stats).
+
+    Parameters
+    ----------
+    image
+        A file name (loaded with ``settings.image.max_pixels``), a LoadedImage, or
+        a :class:`PreparedPicture` made with the same grid and superpixel settings.
+    settings
+        Palette, image, placement, print (line width) and machine (bed) settings.
+    progress
+        Progress slice and cancel check.
+
+    Returns
+    -------
+    ColorPlan
+
+    Raises
+    ------
+    ImageError
+        For an unreadable image.
+    PlacementError
+        For a painting that does not fit the bed or is too small or too large.
+    ConfigError
+        For ``distinct`` with more clusters than mixes.
+    NothingToPrint
+        When no cell is at least half opaque.
+    Cancelled
+        When ``progress.is_cancelled()`` turned true.
+    """
+    opts = settings.image
+    times: dict[str, float] = {}
+    if isinstance(image, PreparedPicture):
+        prepared = image
+    else:
+        prepared = prepare_picture(image, settings, progress, times)
+    image8, spec, sp = prepared.image8, prepared.spec, prepared.sp
+    stages = _Stages(progress)
+
+    sub = stages.start("cluster")
+    candidates = plan_candidates(settings)
+    cand_lab = np.array([m.lab for m in candidates]).reshape(-1, 3)
+    targets, pmap = intent_targets(sp, cand_lab, opts.intent)
+    sp_mix, extra = assign_superpixels(sp, targets, cand_lab, settings, sub)
+    n_clusters = extra.pop("clusters")
+    if opts.palette_mode == "auto":
         extra["auto_candidates"] = len(candidates)
         # The chosen set; cleanup may still drop one that only covered specks.
-        extra["auto_chosen"] = [candidates[int(i)].name for i in chosen]
-        # The search's own objective: weighted mean ΔE00 of the binned superpixel means.
-        extra["auto_search_delta_e00"] = round(cost, 4)
-        stages.stop()
-        stages.start("map")
-        sp_mix = chosen[map_nearest(sp.mean_lab, cand_lab[chosen])]
-    else:
-        candidates = palette_colors(settings.palette)
-        cand_lab = np.array([m.lab for m in candidates])
-        clusters = weighted_kmeans(sp.mean_lab, sp.sizes, opts.k, seed=opts.seed, progress=sub)
-        n_clusters = int(clusters.centers.shape[0])
-        stages.stop()
-        stages.start("map")
-        if opts.palette_mode == "distinct":
-            cluster_mix = map_distinct(clusters.centers, cand_lab)
-        else:
-            cluster_mix = map_nearest(clusters.centers, cand_lab)
-        sp_mix = cluster_mix[clusters.labels]
+        extra["auto_chosen"] = [candidates[int(i)].name for i in np.unique(sp_mix)]
+    if pmap is not None:
+        extra["lightness_range"] = [round(v, 2) for v in pmap.lightness_in]
+        extra["lightness_range_mapped"] = [round(v, 2) for v in pmap.lightness_out]
+    stages.stop()
+    stages.start("map")
     cells = np.where(sp.labels >= 0, sp_mix[np.maximum(sp.labels, 0)], NO_PAINT).astype(np.int64)
     stages.stop()
 
@@ -291,6 +402,7 @@ def make_color_plan(
     stages.start("stats")
     pitch2 = spec.cell_pitch_mm**2
     counts = np.bincount(cells[cells >= 0].astype(np.int64), minlength=len(mixes))
+    # Against the picture itself, whatever the intent aimed at.
     mean_de = _mean_delta_e(image8, cells, mixes_lab)
     stages.stop()
 
@@ -299,8 +411,9 @@ def make_color_plan(
         "width_mm": round(spec.width_mm, 4),
         "height_mm": round(spec.height_mm, 4),
         "cell_pitch_mm": spec.cell_pitch_mm,
-        "source_size": list(img.source_size),
+        "source_size": list(prepared.source_size),
         "palette_mode": opts.palette_mode,
+        "intent": opts.intent,
         "slic": DEFAULT_METHOD,
         "superpixels": sp.count,
         "clusters": n_clusters,
@@ -312,7 +425,7 @@ def make_color_plan(
         "area_mm2": {m.name: round(float(c) * pitch2, 4) for m, c in zip(mixes, counts)},
         "mean_delta_e00": round(mean_de, 4),
         **extra,
-        "times_s": stages.times,
+        "times_s": {**times, **stages.times},
     }
     return ColorPlan(
         cells=cells,

@@ -30,19 +30,23 @@ __all__ = [
     "Mix",
     "PaletteParams",
     "PlacementParams",
+    "INTENTS",
+    "PALETTE_MODES",
     "PrintParams",
     "RetractionParams",
     "Settings",
+    "Spool",
     "SwitchAheadParams",
     "ToolpathParams",
     "apply_overrides",
+    "papers_six",
     "parse_color",
     "settings_from_dict",
     "settings_to_dict",
 ]
 
 #: Firmware dialects the G-code writer knows (see ``core.gcode.dialects``).
-DIALECTS = ("marlin-vtools", "marlin-direct", "reprapfirmware", "kalico")
+DIALECTS = ("marlin-inplace", "marlin-vtools", "marlin-direct", "reprapfirmware", "kalico")
 
 _HEX_RE = re.compile(r"^#?([0-9a-fA-F]{6})$")
 _LAB_RE = re.compile(
@@ -147,7 +151,47 @@ class PaletteParams:
     mixes: tuple[Mix, ...] = field(default_factory=_default_mixes)
 
 
+def papers_six(n_inlets: int, names: tuple[str, ...] | None = None) -> tuple[Mix, ...]:
+    """The paper's fixed mixes for ``n_inlets``: every filament and every 50/50 pair.
+
+    For three inlets these are the paper's six (C, M, Y, C+M, M+Y, C+Y) with
+    the default names; ``names`` gives the short inlet names to build others from.
+    """
+    short = names or (
+        ("C", "M", "Y") if n_inlets == 3 else tuple(f"I{i + 1}" for i in range(n_inlets))
+    )
+    if n_inlets == 3 and names is None:
+        return _default_mixes()
+    singles = [
+        Mix(short[i], tuple(1.0 if j == i else 0.0 for j in range(n_inlets)))
+        for i in range(n_inlets)
+    ]
+    pairs = [
+        Mix(f"{short[i]}+{short[j]}", tuple(0.5 if k in (i, j) else 0.0 for k in range(n_inlets)))
+        for i in range(n_inlets)
+        for j in range(i + 1, n_inlets)
+    ]
+    return (*singles, *pairs)
+
+
+@dataclass(frozen=True)
+class Spool:
+    """A filament the user owns (not necessarily loaded): for "which filaments should I load?".
+
+    ``measured_color`` (sRGB hex or CIELAB text), when given, is what a
+    colorimeter read off a printed sample and wins over ``color``, the
+    filament's nominal colour, in every prediction.
+    """
+
+    name: str
+    color: str = field(metadata={"color": True})
+    measured_color: Optional[str] = field(default=None, metadata={"color": True})
+
+
 # --------------------------------------------------------------------------- image
+
+PALETTE_MODES = ("auto", "nearest", "distinct")
+INTENTS = ("perceptual", "colorimetric")
 
 
 @dataclass(frozen=True)
@@ -161,9 +205,12 @@ class ImageParams:
     compactness: float = field(default=10.0, metadata=_rng(0.01, 1000))
     #: Regions smaller than this are merged into their longest-border neighbour.
     min_area_mm2: float = field(default=1.0, metadata=_rng(0, 10000))
-    palette_mode: str = field(
-        default="nearest", metadata={"choices": ("nearest", "distinct", "auto")}
-    )
+    #: "auto": choose ``k`` mixes from the whole mixing gamut (and the palette's own
+    #: mixes); "nearest"/"distinct": k-means clusters mapped onto the palette's mixes.
+    palette_mode: str = field(default="auto", metadata={"choices": PALETTE_MODES})
+    #: "colorimetric": match colours (least ΔE00); "perceptual": first compress the
+    #: picture's lightness range and chroma into the printable gamut, keeping hue.
+    intent: str = field(default="perceptual", metadata={"choices": INTENTS})
     #: Ratio step of the full mixing gamut searched by palette mode "auto".
     auto_step: float = field(default=0.1, metadata=_rng(0.05, 0.5))
     #: Refuse images with more pixels than this before decoding them.
@@ -262,13 +309,13 @@ class MachineParams:
     ``{bed_width_mm}``, ``{bed_depth_mm}``, ``{layers}`` and ``{name}``.
     """
 
-    dialect: str = field(default="marlin-vtools", metadata={"choices": DIALECTS})
+    dialect: str = field(default="marlin-inplace", metadata={"choices": DIALECTS})
     bed_width_mm: float = field(default=200.0, metadata=_rng(10, 2000))
     bed_depth_mm: float = field(default=200.0, metadata=_rng(10, 2000))
     max_height_mm: float = field(default=200.0, metadata=_rng(1, 2000))
     #: Temperatures above this are refused (safety).
     max_temp_c: float = field(default=260.0, metadata=_rng(0, 450))
-    #: First virtual tool used by the "marlin-vtools" dialect.
+    #: The tool "marlin-inplace" redefines; the first virtual tool of "marlin-vtools".
     first_vtool: int = field(default=0, metadata=_rng(0, 63))
     start_gcode: str = _DEFAULT_START
     end_gcode: str = _DEFAULT_END
@@ -286,6 +333,8 @@ class Settings:
     switch_ahead: SwitchAheadParams = field(default_factory=SwitchAheadParams)
     toolpath: ToolpathParams = field(default_factory=ToolpathParams)
     machine: MachineParams = field(default_factory=MachineParams)
+    #: The user's filaments, for the suggestion of which ones to load.
+    spools: tuple[Spool, ...] = ()
 
 
 # --------------------------------------------------------------------------- (de)serialisation
@@ -382,6 +431,18 @@ def _check_palette(palette: PaletteParams) -> None:
             raise ConfigError(f"palette.mixes[{i}].name", "must not be empty")
 
 
+#: Most spools a list may hold (the suggestion ranks every set of them).
+MAX_SPOOLS = 60
+
+
+def _check_spools(spools: tuple[Spool, ...]) -> None:
+    if len(spools) > MAX_SPOOLS:
+        raise ConfigError("spools", f"at most {MAX_SPOOLS} spools, got {len(spools)}")
+    for i, spool in enumerate(spools):
+        if not spool.name.strip():
+            raise ConfigError(f"spools[{i}].name", "must not be empty")
+
+
 def settings_from_dict(data: dict[str, Any] | None) -> Settings:
     """Build validated :class:`Settings` from a nested mapping.
 
@@ -394,6 +455,7 @@ def settings_from_dict(data: dict[str, Any] | None) -> Settings:
     """
     settings = _from_dict(Settings, data or {}, "")
     _check_palette(settings.palette)
+    _check_spools(settings.spools)
     p, m = settings.print, settings.machine
     for name in ("nozzle_temp_c", "bed_temp_c"):
         if getattr(p, name) > m.max_temp_c:

@@ -138,7 +138,9 @@ def test_plan_is_printable_and_consistent(photo):
 
 
 def test_auto_beats_the_fixed_six_on_a_photo(photo):
-    fixed = make_color_plan(photo, _settings(placement={"width_mm": 20}))
+    fixed = make_color_plan(
+        photo, _settings(placement={"width_mm": 20}, image={"palette_mode": "nearest"})
+    )
     auto = make_color_plan(
         photo, _settings(placement={"width_mm": 20}, image={"palette_mode": "auto"})
     )
@@ -169,7 +171,9 @@ def test_distinct_gives_every_cluster_its_own_mix():
     for i, rgb in enumerate(((0.0, 0.55, 0.85), (0.05, 0.65, 0.95), (0.1, 0.5, 0.75))):
         blues[:, i * 20 : (i + 1) * 20] = rgb
     image = LoadedImage.from_array(blues)
-    near = make_color_plan(image, _settings(placement={"width_mm": 12}, image={"k": 3}))
+    near = make_color_plan(
+        image, _settings(placement={"width_mm": 12}, image={"k": 3, "palette_mode": "nearest"})
+    )
     dist = make_color_plan(
         image, _settings(placement={"width_mm": 12}, image={"k": 3, "palette_mode": "distinct"})
     )

@@ -16,18 +16,40 @@ works on the superpixel means, binned on a CIELAB grid (cube side
 :data:`AUTO_BUDGET`.  Binning moves a sample by at most ``bin_size·√3/2``
 CIELAB units, far less than the gaps between candidate mixes, so the choice is
 practically that of the exact problem.
+
+Rendering intent (:func:`fit_perceptual`), as in colour management:
+"colorimetric" takes the picture's colours as they are (least ΔE00);
+"perceptual" first maps the picture into the printable gamut, so that darks
+and lights beyond what the filaments can mix keep their order instead of
+collapsing onto the darkest or lightest mix: the picture's lightness range is
+compressed linearly onto the gamut's, then each colour's chroma is compressed
+toward the gamut's hull at its lightness and hue (a soft knee: colours well
+inside the hull are kept), and hue is kept.  A picture that lies inside the
+gamut is left as it is.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Optional
+
 import numpy as np
 from scipy.optimize import linear_sum_assignment
+from scipy.spatial import ConvexHull, QhullError
 
 from ..color import delta_e00
 from ..errors import ConfigError
 from ..progress import Progress
 
-__all__ = ["AUTO_BUDGET", "bin_samples", "choose_mixes", "map_distinct", "map_nearest"]
+__all__ = [
+    "AUTO_BUDGET",
+    "PerceptualMap",
+    "bin_samples",
+    "choose_mixes",
+    "fit_perceptual",
+    "map_distinct",
+    "map_nearest",
+]
 
 #: Target samples × candidates for the ΔE00 matrix of mode "auto".
 AUTO_BUDGET = 1_500_000
@@ -98,10 +120,12 @@ def choose_mixes(
     k: int,
     progress: Progress | None = None,
     max_passes: int = 8,
+    budget: int = AUTO_BUDGET,
 ) -> tuple[np.ndarray, float]:
     """Choose ``k`` candidates minimising the weighted mean ΔE00 of the samples.
 
-    Each sample counts with the ΔE00 to its nearest chosen candidate.
+    Each sample counts with the ΔE00 to its nearest chosen candidate; samples
+    are binned until samples × candidates ≤ ``budget`` (:func:`bin_samples`).
 
     Returns
     -------
@@ -109,7 +133,7 @@ def choose_mixes(
         Candidate indices (ascending) and the weighted mean ΔE00 they reach.
     """
     progress = progress or Progress()
-    samples, weights, _size = bin_samples(sample_lab, sample_weights, len(candidate_lab))
+    samples, weights, _size = bin_samples(sample_lab, sample_weights, len(candidate_lab), budget)
     w = weights / weights.sum()
     d = delta_e00(samples[:, None, :], np.asarray(candidate_lab)[None, :, :])
     n_cand = d.shape[1]
@@ -145,3 +169,157 @@ def choose_mixes(
         if not improved:
             break
     return np.array(sorted(chosen), np.int64), cost
+
+
+#: Share of the hull's chroma below which a colour's chroma is never changed.
+CHROMA_KNEE = 0.7
+#: Below this volume (CIELAB units³) a gamut is taken as flat: chroma is kept.
+MIN_HULL_VOLUME = 100.0
+#: The picture's lightness range is taken between these weighted percentiles
+#: (a few specular highlights or black pixels should not set it); so is its
+#: chroma's reach beyond the hull, per hue sector.
+LIGHTNESS_PERCENTILES = (1.0, 99.0)
+CHROMA_PERCENTILE = 99.0
+#: Hue sectors in which the picture's chroma reach is measured (interpolated between).
+HUE_SECTORS = 12
+
+
+def _weighted_percentile(values: np.ndarray, weights: np.ndarray, q: float) -> float:
+    order = np.argsort(values, kind="stable")
+    cum = np.cumsum(weights[order])
+    idx = int(np.searchsorted(cum, q / 100.0 * cum[-1]))
+    return float(values[order][min(idx, values.size - 1)])
+
+
+def _hull_chroma(hull: np.ndarray, lightness: np.ndarray, hue_rad: np.ndarray) -> np.ndarray:
+    """Chroma where the ray from the grey axis at this lightness and hue leaves the hull.
+
+    0 where the grey axis itself lies outside the hull.
+    """
+    normal, offset = hull[:, :3], hull[:, 3]
+    # Start p0 = (L, 0, 0), direction d = (0, cos h, sin h); facet n·x + o <= 0 inside.
+    start = lightness[:, None] * normal[None, :, 0] + offset[None, :]
+    slope = np.cos(hue_rad)[:, None] * normal[None, :, 1]
+    slope += np.sin(hue_rad)[:, None] * normal[None, :, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(slope > 1e-12, -start / np.where(slope > 1e-12, slope, 1.0), np.inf)
+    inside = (start <= 1e-9).all(axis=1)
+    return np.where(inside, np.maximum(t.min(axis=1), 0.0), 0.0)
+
+
+def _sector_weights(hue_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The two hue sectors around each hue and the linear weight of the first."""
+    pos = (hue_rad % (2 * np.pi)) / (2 * np.pi) * HUE_SECTORS - 0.5
+    lo = np.floor(pos).astype(np.int64)
+    frac = pos - lo
+    return lo % HUE_SECTORS, (lo + 1) % HUE_SECTORS, 1.0 - frac
+
+
+@dataclass(frozen=True)
+class PerceptualMap:
+    """The perceptual intent's map of one picture into one gamut (see the module docstring).
+
+    ``lightness_in`` is the picture's lightness range, ``lightness_out`` where
+    it goes; ``hull`` holds the gamut hull's facet equations (``None`` when the
+    gamut is flat, e.g. two inlets: then chroma is kept); ``reach`` is, per hue
+    sector, how far beyond the hull the picture's chroma goes (1 = not beyond).
+    """
+
+    lightness_in: tuple[float, float]
+    lightness_out: tuple[float, float]
+    hull: Optional[np.ndarray]  # Optional, not `| None`: dataclass hints on Python 3.9
+    reach: Optional[np.ndarray] = None
+
+    def _lightness(self, lightness: np.ndarray) -> np.ndarray:
+        (i_lo, i_hi), (o_lo, o_hi) = self.lightness_in, self.lightness_out
+        if (o_lo, o_hi) == (i_lo, i_hi):
+            return lightness
+        scale = (o_hi - o_lo) / (i_hi - i_lo) if i_hi > i_lo else 1.0
+        # The 1 % beyond the percentiles is clipped onto the ends.
+        return np.clip(o_lo + (lightness - i_lo) * scale, o_lo, o_hi)
+
+    def __call__(self, lab: np.ndarray) -> np.ndarray:
+        """The mapped colours, same shape as ``lab`` (CIELAB, last axis 3)."""
+        lab = np.asarray(lab, np.float64)
+        flat = lab.reshape(-1, 3)
+        lightness = self._lightness(flat[:, 0])
+        chroma = np.hypot(flat[:, 1], flat[:, 2])
+        hue = np.arctan2(flat[:, 2], flat[:, 1])
+        if self.hull is not None and self.reach is not None and (self.reach > 1).any():
+            limit = _hull_chroma(self.hull, lightness, hue)
+            a, b, wa = _sector_weights(hue)
+            reach = wa * self.reach[a] + (1 - wa) * self.reach[b]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                x = np.where(limit > 1e-6, chroma / np.where(limit > 1e-6, limit, 1.0), 0.0)
+            # Linear from the knee: the picture's reach in this hue goes onto the hull.
+            squeezed = CHROMA_KNEE + (1 - CHROMA_KNEE) * (np.minimum(x, reach) - CHROMA_KNEE) / (
+                np.maximum(reach - CHROMA_KNEE, 1e-9)
+            )
+            change = (reach > 1) & (x > CHROMA_KNEE) & (limit > 1e-6)
+            chroma = np.where(change, squeezed * limit, chroma)
+        out = np.stack([lightness, chroma * np.cos(hue), chroma * np.sin(hue)], axis=1)
+        return out.reshape(lab.shape)
+
+
+def fit_perceptual(
+    sample_lab: np.ndarray, sample_weights: np.ndarray, gamut_lab: np.ndarray
+) -> PerceptualMap:
+    """The perceptual map of a picture (its weighted samples) into a gamut of mix colours.
+
+    Parameters
+    ----------
+    sample_lab, sample_weights
+        The picture: CIELAB samples ``(n, 3)`` (superpixel means) and weights ``(n,)``.
+    gamut_lab
+        Every printable colour ``(m, 3)`` (the candidates of the palette mode).
+
+    Returns
+    -------
+    PerceptualMap
+        Lightness: the picture's range (weighted 1st–99th percentile) goes linearly
+        onto itself clipped to the gamut's lightness range, widened to at least half
+        of the gamut's range when the picture lies mostly outside it; a range
+        inside the gamut is kept.  Chroma: in each hue sector where the picture
+        reaches beyond the gamut's convex hull (its 99th percentile of chroma over
+        the hull's chroma at the same lightness and hue), chroma above
+        :data:`CHROMA_KNEE` of the hull is scaled linearly so that the reach lands
+        on the hull; a sector inside the hull is kept.
+    """
+    sample_lab = np.asarray(sample_lab, np.float64).reshape(-1, 3)
+    weights = np.asarray(sample_weights, np.float64).ravel()
+    gamut = np.asarray(gamut_lab, np.float64).reshape(-1, 3)
+    g_lo, g_hi = float(gamut[:, 0].min()), float(gamut[:, 0].max())
+    i_lo = _weighted_percentile(sample_lab[:, 0], weights, LIGHTNESS_PERCENTILES[0])
+    i_hi = _weighted_percentile(sample_lab[:, 0], weights, LIGHTNESS_PERCENTILES[1])
+    o_lo, o_hi = min(max(i_lo, g_lo), g_hi), max(min(i_hi, g_hi), g_lo)
+    want = min(i_hi - i_lo, 0.5 * (g_hi - g_lo))
+    if o_hi - o_lo < want:
+        # The picture lies (mostly) beyond one end of the gamut: keep some of its range.
+        mid = min(max(0.5 * (o_lo + o_hi), g_lo + want / 2), g_hi - want / 2)
+        o_lo, o_hi = mid - want / 2, mid + want / 2
+    lmap = PerceptualMap((i_lo, i_hi), (float(o_lo), float(o_hi)), None)
+    hull = None
+    if gamut.shape[0] >= 5:
+        try:
+            shape = ConvexHull(gamut, qhull_options="QJ")
+        except (QhullError, ValueError):
+            shape = None
+        # A gamut with no thickness (two inlets: a curve) has no inside to compress into.
+        if shape is not None and shape.volume > MIN_HULL_VOLUME:
+            hull = shape.equations
+    if hull is None:
+        return lmap
+    lightness = lmap._lightness(sample_lab[:, 0])
+    chroma = np.hypot(sample_lab[:, 1], sample_lab[:, 2])
+    hue = np.arctan2(sample_lab[:, 2], sample_lab[:, 1])
+    limit = _hull_chroma(hull, lightness, hue)
+    ok = limit > 1e-6
+    ratio = chroma[ok] / limit[ok]
+    a, b, wa = (v[ok] for v in _sector_weights(hue))
+    reach = np.ones(HUE_SECTORS)
+    for sector in range(HUE_SECTORS):
+        w = np.where(a == sector, wa, 0.0) + np.where(b == sector, 1 - wa, 0.0)
+        w = w * weights[ok]
+        if w.sum() > 0:
+            reach[sector] = max(1.0, _weighted_percentile(ratio, w, CHROMA_PERCENTILE))
+    return PerceptualMap(lmap.lightness_in, lmap.lightness_out, hull, reach)
