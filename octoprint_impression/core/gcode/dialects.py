@@ -9,6 +9,18 @@ all-zero mix divides by zero in Marlin's ``normalize()``).
 
 Dialects (facts in ``shared/research/domain.md`` §1):
 
+``marlin-inplace`` (the default)
+    One virtual tool, ``T<machine.first_vtool>`` (T0), selected once in the
+    preamble; a switch redefines that active tool in place, ``M163 S<inlet>
+    P<ratio>`` per inlet then ``M164 S<tool>``.  Marlin's ``M164`` writes the
+    tool's mix when the line is parsed and the planner copies the active mix
+    into each move when the move is planned (``Mixer::populate_block``), so
+    the new mix applies to the moves that follow and never to moves already
+    buffered: the same timing as ``T<n>``, checked step by step against real
+    Marlin in ``tests/firmware``.  Because the job sends no ``T<n>`` beyond
+    that one tool, OctoPrint's default printer profile (one extruder, whose
+    ``serial.sanityCheckTools`` drops every higher ``T<n>``) delivers every
+    mix.  Works on Geeetech and ZONESTAR builds (no ``M165`` needed).
 ``marlin-vtools``
     Every mix of the job is stored once as a virtual tool, ``M163 S<inlet>
     P<ratio>`` per inlet then ``M164 S<tool>``, tools numbered from
@@ -36,6 +48,7 @@ from collections.abc import Sequence
 from ..config import DIALECTS, Settings
 from ..errors import ConfigError
 from ..plan import PlanMix
+from .delivery import RRF_MIXING_TOOL, dialect_tools
 from .format import format_number
 
 __all__ = [
@@ -124,6 +137,51 @@ class Dialect:
         """Short text for the header: which command or tool a mix uses."""
         return " ".join(self.select(mix))
 
+    def tools(self) -> frozenset[int]:
+        """The tool numbers this job selects with ``T<n>`` (a host may drop unknown ones).
+
+        The rule per dialect lives in :func:`.delivery.dialect_tools`, which the plugin
+        shell uses without loading the writer's numeric stack.
+        """
+        return dialect_tools(self.settings, len(self.mixes))
+
+
+def _m163_m164(ratios: Sequence[float], tool: int) -> list[str]:
+    """``M163 S<inlet> P<ratio>`` per inlet, then ``M164 S<tool>`` (commit to ``tool``)."""
+    lines = [
+        f"M163 S{inlet} P{format_number(ratio, RATIO_DIGITS)}"
+        for inlet, ratio in enumerate(normalised_ratios(ratios))
+    ]
+    lines.append(f"M164 S{tool}")
+    return lines
+
+
+def _check_marlin_tool(tool: int, field: str) -> None:
+    if tool >= MARLIN_MIXING_VIRTUAL_TOOLS:
+        raise ConfigError(
+            field,
+            f"T{tool} is beyond Marlin's {MARLIN_MIXING_VIRTUAL_TOOLS} virtual tools (T0..T"
+            f"{MARLIN_MIXING_VIRTUAL_TOOLS - 1} by default)",
+        )
+
+
+class MarlinInplace(Dialect):
+    name = "marlin-inplace"
+
+    def __init__(self, mixes: Sequence[PlanMix], settings: Settings) -> None:
+        super().__init__(mixes, settings)
+        self.tool = settings.machine.first_vtool
+        _check_marlin_tool(self.tool, "machine.first_vtool")
+
+    def preamble(self) -> list[str]:
+        return [f"T{self.tool}"]
+
+    def select(self, mix: int) -> list[str]:
+        return _m163_m164(self.mixes[mix].ratios, self.tool)
+
+    def describe(self, mix: int) -> str:
+        return f"M163/M164 S{self.tool}"
+
 
 class MarlinVtools(Dialect):
     name = "marlin-vtools"
@@ -147,9 +205,7 @@ class MarlinVtools(Dialect):
     def preamble(self) -> list[str]:
         lines = []
         for i, mix in enumerate(self.mixes):
-            for inlet, ratio in enumerate(normalised_ratios(mix.ratios)):
-                lines.append(f"M163 S{inlet} P{format_number(ratio, RATIO_DIGITS)}")
-            lines.append(f"M164 S{self.tool(i)}")
+            lines.extend(_m163_m164(mix.ratios, self.tool(i)))
         return lines
 
     def select(self, mix: int) -> list[str]:
@@ -170,7 +226,7 @@ class MarlinDirect(Dialect):
 class RepRapFirmware(Dialect):
     name = "reprapfirmware"
     #: The mixing tool, defined by the user's ``M563 P0 D0:1:2 H1`` in config.g.
-    tool = 0
+    tool = RRF_MIXING_TOOL
 
     def preamble(self) -> list[str]:
         return [f"T{self.tool}"]
@@ -186,8 +242,19 @@ class Kalico(Dialect):
         return [f"SET_MIXING_EXTRUDER FACTORS={_factors(self.mixes[mix].ratios, ':')}"]
 
 
-_BY_NAME = {cls.name: cls for cls in (MarlinVtools, MarlinDirect, RepRapFirmware, Kalico)}
+_BY_NAME = {
+    cls.name: cls for cls in (MarlinInplace, MarlinVtools, MarlinDirect, RepRapFirmware, Kalico)
+}
 assert set(_BY_NAME) == set(DIALECTS), "every configurable dialect needs a class"
+
+
+def _dialect_class(name: str) -> type[Dialect]:
+    try:
+        return _BY_NAME[name]
+    except KeyError:
+        raise ConfigError(
+            "machine.dialect", f"must be one of {', '.join(DIALECTS)}; got {name!r}"
+        ) from None
 
 
 def get_dialect(mixes: Sequence[PlanMix], settings: Settings) -> Dialect:
@@ -197,13 +264,6 @@ def get_dialect(mixes: Sequence[PlanMix], settings: Settings) -> Dialect:
     ------
     ConfigError
         Unknown dialect, a mix with the wrong number of ratios or all zero,
-        or (marlin-vtools) more mixes than virtual tools.
+        or (marlin-vtools, marlin-inplace) a tool beyond Marlin's virtual tools.
     """
-    name = settings.machine.dialect
-    try:
-        cls = _BY_NAME[name]
-    except KeyError:
-        raise ConfigError(
-            "machine.dialect", f"must be one of {', '.join(DIALECTS)}; got {name!r}"
-        ) from None
-    return cls(mixes, settings)
+    return _dialect_class(settings.machine.dialect)(mixes, settings)
