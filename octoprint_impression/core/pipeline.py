@@ -14,7 +14,6 @@ G-code 85-100 %; each stage checks for cancel.
 from __future__ import annotations
 
 import io
-import math
 import os
 import time
 from collections.abc import Callable
@@ -27,6 +26,7 @@ from .fileio import atomic_output
 from .gcode.estimate import GcodeStats
 from .gcode.writer import check_settings, write_gcode
 from .image.io import LoadedImage
+from .jsonsafe import json_safe
 from .plan import ColorPlan
 from .progress import Progress
 from .simulate.evaluate import Evaluation, evaluate
@@ -108,26 +108,13 @@ def _source_name(image: Any, source_name: str | None) -> str | None:
     return None
 
 
-def _jsonable(value: Any) -> Any:
-    """Plain JSON types (numpy scalars and arrays, tuples; NaN/inf become None)."""
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if hasattr(value, "tolist"):  # numpy scalar or array
-        return _jsonable(value.tolist())
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
 def _summary(
     plan: ColorPlan,
     toolpath: Toolpath,
     gcode: GcodeStats,
     times: dict[str, float],
 ) -> dict[str, Any]:
-    return _jsonable(
+    return json_safe(
         {
             "grid": list(plan.grid),
             "painting_mm": [plan.width_mm, plan.height_mm],
