@@ -24,6 +24,7 @@ __all__ = [
     "UsageError",
     "check_input_file",
     "check_output_file",
+    "count",
     "load_settings",
     "main",
     "progress_printer",
@@ -102,6 +103,11 @@ def load_settings(path: str | None, overrides: Sequence[str] = (), **extra: Any)
     data = apply_overrides(data, list(overrides))
     data = apply_overrides(data, {k: v for k, v in extra.items() if v is not None})
     return settings_from_dict(data)
+
+
+def count(n: int, singular: str, plural: str | None = None) -> str:
+    """``n`` with its noun in the right number: ``count(1, "mix", "mixes")`` is ``"1 mix"``."""
+    return f"{n} {singular if n == 1 else (plural or singular + 's')}"
 
 
 def check_input_file(path: str) -> None:

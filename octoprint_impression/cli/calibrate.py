@@ -57,6 +57,7 @@ from . import (
     check_input_file,
     check_output_file,
     command,
+    count,
     load_settings,
 )
 
@@ -213,15 +214,16 @@ def _run_print(args: argparse.Namespace) -> int:
     out = sys.stdout
     w, h = job.toolpath.width_mm, job.toolpath.height_mm
     minutes = int(round(stats.estimated_print_time_s / 60))
-    out.write(f"{args.output}: {job.kind}, {w:.1f} x {h:.1f} mm, {len(job.toolpath.layers)} "
-              f"layers, {stats.lines} lines, about {minutes} min\n")  # fmt: skip
+    out.write(f"{args.output}: {job.kind}, {w:.1f} x {h:.1f} mm, "
+              f"{count(len(job.toolpath.layers), 'layer')}, {count(stats.lines, 'line')}, "
+              f"about {minutes} min\n")  # fmt: skip
     for k in job.key:
         x0, y0, x1, y1 = k["bed_mm"]
         at = f"X{x0:.1f}..{x1:.1f} Y{y0:.1f}..{y1:.1f}"
         if "apply" in k:
             setting = ", ".join(f"{key}={value}" for key, value in k["apply"].items())
             extra = f" ({k['transition_volume_mm3']:g} mm3)" if "transition_volume_mm3" in k else ""
-            out.write(f"  row {k['row']:2d} ({k['ticks']} ticks) {at}: {setting}{extra}\n")
+            out.write(f"  row {k['row']:2d} ({count(k['ticks'], 'tick')}) {at}: {setting}{extra}\n")
         else:
             out.write(f"  square {k['index']:2d} {k['name']} {at}\n")
     return 0

@@ -29,6 +29,7 @@ from . import (
     check_input_file,
     check_output_file,
     command,
+    count,
     load_settings,
     progress_printer,
 )
@@ -136,9 +137,10 @@ def run(args: argparse.Namespace) -> int:
     hours, rest = divmod(int(round(g.estimated_print_time_s)), 3600)
     sys.stdout.write(
         f"{args.output}: {result.plan.width_mm:.1f} x {result.plan.height_mm:.1f} mm, "
-        f"grid {rows} x {cols}, {g.layers} layers, {len(result.plan.mixes)} mixes, "
-        f"{g.lines} lines; about {hours} h {rest // 60:02d} min, "
-        f"{g.filament_length_mm / 1000:.2f} m of filament, {g.switches} switches\n"
+        f"grid {rows} x {cols}, {count(g.layers, 'layer')}, "
+        f"{count(len(result.plan.mixes), 'mix', 'mixes')}, {count(g.lines, 'line')}; "
+        f"about {hours} h {rest // 60:02d} min, "
+        f"{g.filament_length_mm / 1000:.2f} m of filament, {count(g.switches, 'switch', 'switches')}\n"
     )
     return 0
 

@@ -24,6 +24,7 @@ from . import (
     check_input_file,
     check_output_file,
     command,
+    count,
     load_settings,
     progress_printer,
 )
@@ -67,8 +68,8 @@ def run(args: argparse.Namespace) -> int:
     st = plan.stats
     sys.stdout.write(
         f"{plan.width_mm:.1f}×{plan.height_mm:.1f} mm, grid {rows}×{cols} cells of "
-        f"{plan.cell_pitch_mm:g} mm; {st['superpixels']} superpixels, "
-        f"{len(plan.mixes)} mixes ({', '.join(st['order'])}); "
+        f"{plan.cell_pitch_mm:g} mm; {count(st['superpixels'], 'superpixel')}, "
+        f"{count(len(plan.mixes), 'mix', 'mixes')} ({', '.join(st['order'])}); "
         f"mean ΔE00 {st['mean_delta_e00']:.2f}\n"
     )
     return 0

@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import sys
 from typing import Any
 
@@ -29,6 +30,7 @@ from . import (
     check_input_file,
     check_output_file,
     command,
+    count,
     load_settings,
 )
 
@@ -76,15 +78,31 @@ def _read_gcode(path: str) -> str:
         raise UsageError(f"{path} is larger than {MAX_GCODE_BYTES >> 20} MB")
     try:
         with open(path, encoding="utf-8", errors="replace") as fh:
-            return fh.read()
+            text = fh.read()
     except OSError as exc:
         raise UsageError(f"cannot read {path}: {exc.strerror or exc}") from None
+    if not _is_gcode(text):
+        raise UsageError(f"{path} is not G-code (no G or M command in it)")
+    return text
+
+
+#: A G-code command at the start of a line (after an optional line number).
+_COMMAND_RE = re.compile(r"^\s*(?:N\d+\s*)?[GMT]\d", re.IGNORECASE | re.MULTILINE)
+
+
+def _is_gcode(text: str) -> bool:
+    """Whether ``text`` reads as G-code: text with at least one G, M or T command.
+
+    An image or other binary file has NUL bytes near its start; a text file
+    without a single command is not a job either.
+    """
+    return "\x00" not in text[:4096] and _COMMAND_RE.search(text) is not None
 
 
 def _summary(fig: dict[str, Any]) -> str:
     minutes = fig["time_s"] / 60
     parts = [
-        f"{fig['layers']} layers, {fig['gcode_lines']} lines, {minutes:.1f} min",
+        f"{count(fig['layers'], 'layer')}, {count(fig['gcode_lines'], 'line')}, {minutes:.1f} min",
         f"travel {100 * fig['travel_share']:.1f} % of the path",
         f"wrong colour {fig['wrong_color_mm2']:.1f} mm² (chamber {fig['chamber_mm3']:g} mm³)",
     ]

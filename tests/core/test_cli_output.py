@@ -1,0 +1,104 @@
+"""What the CLI leaves for the user: file modes, counted nouns, the message for a wrong file."""
+
+from __future__ import annotations
+
+import os
+import stat
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from octoprint_impression.cli import count
+from octoprint_impression.core.fileio import atomic_output
+
+
+def _cli(*args: str, umask: int = 0o022) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "octoprint_impression", *args],
+        capture_output=True,
+        text=True,
+        timeout=180,
+        preexec_fn=lambda: os.umask(umask),
+    )
+
+
+@pytest.fixture(scope="module")
+def two_colour_png(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A picture of two flat colours: a plan of one or two mixes."""
+    rgb = np.zeros((24, 24, 3), np.uint8)
+    rgb[:, :12] = (0, 160, 224)
+    rgb[:, 12:] = (230, 0, 126)
+    path = tmp_path_factory.mktemp("in") / "two.png"
+    Image.fromarray(rgb).save(path)
+    return path
+
+
+def _mode(path: Path) -> int:
+    return stat.S_IMODE(path.stat().st_mode)
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o002, 0o077])
+def test_convert_output_follows_the_umask(two_colour_png: Path, tmp_path: Path, umask: int) -> None:
+    out = tmp_path / "job.gcode"
+    proc = _cli("convert", str(two_colour_png), "-o", str(out), "--width-mm", "12", umask=umask)
+    assert proc.returncode == 0, proc.stderr
+    # What `open(path, "w")` or `touch` would give: readable by OctoPrint's user with 022.
+    assert _mode(out) == 0o666 & ~umask
+
+
+def test_atomic_output_gives_the_mode_of_a_plain_open(tmp_path: Path) -> None:
+    old = os.umask(0o027)
+    try:
+        with atomic_output(tmp_path / "a.txt") as fh:
+            fh.write("x")
+        with open(tmp_path / "b.txt", "w") as fh:
+            fh.write("x")
+    finally:
+        os.umask(old)
+    assert _mode(tmp_path / "a.txt") == _mode(tmp_path / "b.txt") == 0o640
+
+
+def test_count_says_one_thing_in_the_singular() -> None:
+    assert count(1, "mix", "mixes") == "1 mix"
+    assert count(2, "mix", "mixes") == "2 mixes"
+    assert count(0, "tick") == "0 ticks"
+    assert count(1, "tick") == "1 tick"
+
+
+def test_calibration_ladder_rows_count_their_ticks(tmp_path: Path) -> None:
+    proc = _cli("calibrate", "retraction", "-o", str(tmp_path / "r.gcode"))
+    assert proc.returncode == 0, proc.stderr
+    rows = [line for line in proc.stdout.splitlines() if line.lstrip().startswith("row")]
+    assert rows, proc.stdout
+    assert "(1 tick)" in rows[0] and "(2 ticks)" in rows[1]
+    assert "(1 ticks)" not in proc.stdout
+
+
+def test_a_one_mix_painting_says_1_mix(tmp_path: Path) -> None:
+    flat = tmp_path / "flat.png"
+    Image.fromarray(np.full((16, 16, 3), (0, 160, 224), np.uint8)).save(flat)
+    proc = _cli(
+        "convert", str(flat), "-o", str(tmp_path / "flat.gcode"), "--width-mm", "10",
+        "--set", "image.k=2",
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "1 mixes" not in proc.stdout and "1 layers" not in proc.stdout
+    assert " mix," in proc.stdout or " mixes," in proc.stdout
+
+
+def test_simulate_on_an_image_says_it_is_not_gcode(two_colour_png: Path) -> None:
+    proc = _cli("simulate", str(two_colour_png))
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == f"error: {two_colour_png} is not G-code (no G or M command in it)"
+
+
+def test_simulate_on_text_without_commands_says_it_is_not_gcode(tmp_path: Path) -> None:
+    notes = tmp_path / "notes.gcode"
+    notes.write_text("; only a comment\nhello\n")
+    proc = _cli("simulate", str(notes))
+    assert proc.returncode == 2 and "is not G-code" in proc.stderr
+    assert "Traceback" not in proc.stderr
