@@ -4,12 +4,39 @@ The writer measures every move as it writes it (from the quantised numbers
 it wrote, so the figures are what the printer reads) and hands the totals to
 :class:`GcodeStats`.
 
-Print time is a per-move trapezoid: each move accelerates from a junction
-speed to its feed rate and back at :data:`ACCEL_MM_S2`.  That is closer to a
-real printer than OctoPrint's own "distance ÷ feed rate" for a painting made
-of many short moves; heating and homing times are not included (they depend
-on the printer).  Filament lengths follow OctoPrint's analysis: the most
-filament fed at any time (so a final retraction does not count as returned).
+Print time
+----------
+:func:`planned_times_s` is the one print-time model of the project: the
+writer's estimate (which OctoPrint shows) and the simulator's ``time_s`` both
+call it, on the same moves (the writer on the moves its formatter wrote, the
+simulator on the moves it reads back from the text), so they agree.
+
+It plans the moves the way Marlin's planner does (``planner.cpp``, with
+``CLASSIC_JERK``, the planner of the Geeetech A10T/A20T firmware):
+
+* each move accelerates and decelerates at one acceleration
+  (:data:`ACCEL_MM_S2`) along a trapezoid;
+* the speed at a junction is the largest at which no axis (X, Y, Z, E)
+  changes its speed by more than its jerk (:data:`JERK_MM_S`), with Marlin's
+  rule for an axis that reverses (the larger of the two speeds counts) and
+  its "safe speed" at which a move may start from or stop to rest;
+* look-ahead: a move's exit speed is lowered until the moves after it can
+  still brake for the next slow junction, and its entry speed until it can be
+  reached from the moves before it (the planner's reverse and forward
+  passes).  The firmware looks ahead only over its block buffer (16 moves);
+  a painting's moves are long against the braking distance at its speeds
+  (0.8 mm from 40 mm/s at 1000 mm/s²), so planning the whole file at once
+  gives the same speeds.
+
+This replaces two models that disagreed by 10-15 %: the writer's (every move
+started and ended at 8 mm/s, even between collinear moves, so a long line of
+short moves was a chain of stops) and the simulator's (a Euclidean-jerk
+corner speed and no look-ahead, so a move could leave a corner faster than
+the moves before it could brake).  Heating, homing and the firmware's
+per-axis acceleration limits are not included (they depend on the printer).
+
+Filament lengths follow OctoPrint's analysis: the most filament fed at any
+time (so a final retraction does not count as returned).
 """
 
 from __future__ import annotations
@@ -22,53 +49,125 @@ import numpy as np
 
 __all__ = [
     "ACCEL_MM_S2",
-    "JUNCTION_SPEED_MM_S",
+    "JERK_E_MM_S",
+    "JERK_MM_S",
+    "JERK_Z_MM_S",
     "Box",
     "GcodeStats",
     "InletUsage",
-    "move_time_s",
-    "move_times_s",
+    "planned_times_s",
 ]
 
-#: Acceleration assumed for time estimates (Marlin's default print acceleration
-#: on small printers is 500-3000 mm/s²; Geeetech profiles use 500).
+#: Acceleration of the time model (Marlin's default print acceleration on
+#: small printers is 500-3000 mm/s²; Geeetech profiles use 500-1000).
 ACCEL_MM_S2 = 1000.0
-#: Speed at which a move starts and ends (about Marlin's classic jerk): the
-#: painting's moves meet at corners, so they rarely keep their speed.
-JUNCTION_SPEED_MM_S = 8.0
+#: X and Y jerk of the time model: the largest instantaneous speed change of
+#: one axis (Marlin's classic jerk; Geeetech's firmware uses 8-10 mm/s).
+JERK_MM_S = 8.0
+#: Z jerk (Marlin's default ``DEFAULT_ZJERK``).
+JERK_Z_MM_S = 0.3
+#: E jerk (Marlin's default ``DEFAULT_EJERK``).
+JERK_E_MM_S = 5.0
 
 
-def move_time_s(distance_mm: float, speed_mm_s: float) -> float:
-    """Time of one move: accelerate from the junction speed, cruise, decelerate.
+def planned_times_s(
+    start: np.ndarray,
+    end: np.ndarray,
+    e: np.ndarray,
+    feed_mm_s: np.ndarray,
+    accel_mm_s2: float = ACCEL_MM_S2,
+    jerk_mm_s: float = JERK_MM_S,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Time of every move, without and with the planner (module notes).
 
-    >>> round(move_time_s(100.0, 40.0), 3)  # mostly cruising
-    2.526
-    >>> move_time_s(0.0, 40.0)
-    0.0
+    Parameters
+    ----------
+    start, end
+        ``float`` (n, 3): X, Y, Z before and after each move, in mm, in the
+        order the printer executes them.
+    e
+        ``float`` (n,): filament fed by each move in mm (negative retracts).
+        A move without X/Y/Z motion runs over ``|e|``.
+    feed_mm_s
+        ``float`` (n,): commanded feed rate of each move.
+    accel_mm_s2, jerk_mm_s
+        Acceleration and the X/Y jerk.
+
+    Returns
+    -------
+    no_accel, planned
+        ``float`` (n,) seconds: each move at its feed rate, and planned.
+
+    Examples
+    --------
+    Two collinear 10 mm moves keep their speed at the junction; at a right
+    angle the X/Y jerk (8 mm/s) caps it:
+
+    >>> start = np.array([[0, 0, 0], [10, 0, 0]], float)
+    >>> straight = np.array([[10, 0, 0], [20, 0, 0]], float)
+    >>> corner = np.array([[10, 0, 0], [10, 10, 0]], float)
+    >>> e, feed = np.zeros(2), np.full(2, 40.0)
+    >>> round(float(planned_times_s(start, straight, e, feed)[1].sum()), 3)
+    0.533
+    >>> round(float(planned_times_s(start, corner, e, feed)[1].sum()), 3)
+    0.558
     """
-    if distance_mm <= 0.0 or speed_mm_s <= 0.0:
-        return 0.0
-    v = speed_mm_s
-    vj = min(JUNCTION_SPEED_MM_S, v)
-    ramp_mm = (v * v - vj * vj) / (2.0 * ACCEL_MM_S2)
-    if 2.0 * ramp_mm >= distance_mm:  # never reaches full speed
-        peak = math.sqrt(vj * vj + ACCEL_MM_S2 * distance_mm)
-        return 2.0 * (peak - vj) / ACCEL_MM_S2
-    return 2.0 * (v - vj) / ACCEL_MM_S2 + (distance_mm - 2.0 * ramp_mm) / v
-
-
-def move_times_s(distance_mm: np.ndarray, speed_mm_s: float) -> np.ndarray:
-    """:func:`move_time_s` of many moves at one feed rate."""
-    d = np.asarray(distance_mm, dtype=float)
-    if speed_mm_s <= 0.0:
-        return np.zeros_like(d)
-    v = speed_mm_s
-    vj = min(JUNCTION_SPEED_MM_S, v)
-    ramp_mm = (v * v - vj * vj) / (2.0 * ACCEL_MM_S2)
-    full = 2.0 * (v - vj) / ACCEL_MM_S2 + (d - 2.0 * ramp_mm) / v
-    peak = np.sqrt(vj * vj + ACCEL_MM_S2 * np.maximum(d, 0.0))
-    short = 2.0 * (peak - vj) / ACCEL_MM_S2
-    return np.where(d <= 0.0, 0.0, np.where(2.0 * ramp_mm >= d, short, full))
+    d = np.nan_to_num(np.asarray(end, float) - np.asarray(start, float))
+    e = np.asarray(e, float)
+    feed = np.asarray(feed_mm_s, float)
+    dist = np.sqrt((d * d).sum(axis=1))
+    length = np.where(dist > 0, dist, np.abs(e))
+    v_all = np.maximum(feed, 1e-6)
+    t_plain = length / v_all
+    t_planned = np.zeros_like(length)
+    # The firmware drops moves that go nowhere; they take no time.
+    keep = np.flatnonzero(length > 0)
+    n = keep.size
+    if n == 0:
+        return t_plain, t_planned
+    L, v = length[keep], v_all[keep]
+    # Per-axis speed (X, Y, Z, E) of each move at its nominal speed.
+    axes = np.column_stack([d[keep], e[keep]]) * (v / L)[:, None]
+    jerk = np.array([jerk_mm_s, jerk_mm_s, JERK_Z_MM_S, JERK_E_MM_S])
+    # Safe speed: a move may start from (or stop to) rest at it.
+    over = (np.abs(axes) / jerk).max(axis=1)
+    safe = np.where(over > 1.0, v / np.maximum(over, 1e-12), v)
+    # Junction speeds, Marlin's classic jerk (planner.cpp, CLASSIC_JERK).
+    cap = np.empty(n + 1)
+    cap[0], cap[n] = safe[0], 0.0
+    if n > 1:
+        vmax = np.minimum(v[1:], v[:-1])
+        v_exit = axes[:-1] * (vmax / v[:-1])[:, None]
+        v_entry = axes[1:]
+        factor = np.ones(n - 1)
+        for k in range(4):
+            ve, vn = v_exit[:, k] * factor, v_entry[:, k] * factor
+            coasting = np.where(ve > vn, (vn > 0) | (ve < 0), (vn < 0) | (ve > 0))
+            change = np.where(
+                coasting,
+                np.abs(ve - vn),
+                np.where(ve > vn, np.maximum(ve, -vn), np.maximum(-ve, vn)),
+            )
+            limited = change > jerk[k]
+            factor = np.where(limited, factor * jerk[k] / np.where(limited, change, 1.0), factor)
+        vj = vmax * factor
+        # Both moves could stop dead from their safe speed: Marlin takes it.
+        both = (safe[:-1] > 0.99 * vj) & (safe[1:] > 0.99 * vj)
+        cap[1:n] = np.minimum(np.where(both, safe[1:], vj), vmax)
+    # Look-ahead on squared speeds: with P the running sum of 2·a·L, braking
+    # for every later cap is W_i = min_{j>=i}(C_j + P_j) - P_i and reaching
+    # from every earlier one U_i = P_i + min_{j<=i}(W_j - P_j).
+    p = np.concatenate([[0.0], np.cumsum(2.0 * accel_mm_s2 * L)])
+    c = cap * cap
+    w = np.minimum.accumulate((c + p)[::-1])[::-1] - p
+    u = np.maximum(p + np.minimum.accumulate(w - p), 0.0)
+    v0, v1 = np.sqrt(u[:-1]), np.sqrt(u[1:])
+    peak = np.minimum(v, np.sqrt(accel_mm_s2 * L + (u[:-1] + u[1:]) / 2.0))
+    peak = np.maximum(peak, np.maximum(v0, v1))
+    ramp = (2.0 * peak * peak - u[:-1] - u[1:]) / (2.0 * accel_mm_s2)
+    cruise = np.maximum(L - ramp, 0.0)
+    t_planned[keep] = (2.0 * peak - v0 - v1) / accel_mm_s2 + cruise / peak
+    return t_plain, t_planned
 
 
 @dataclass
@@ -148,6 +247,10 @@ class GcodeStats:
         All inlets together; ``inlets`` breaks them down.
     switches
         Mix commands after the first one.
+    switches_short
+        Switches whose section extrudes fewer points than the switch-ahead
+        asks for: the mix is commanded at the section's start, and part of
+        the transition lands in the next section.
     retractions
         Retractions (early wipe-retractions and plain ones).
     travel_length_mm, extrude_length_mm, wipe_length_mm
@@ -188,6 +291,7 @@ class GcodeStats:
     printing_area: dict[str, float | None] = field(default_factory=dict)
     travel_area: dict[str, float | None] = field(default_factory=dict)
     painting_area: dict[str, float | None] = field(default_factory=dict)
+    switches_short: int = 0
 
     @property
     def dimensions(self) -> dict[str, float]:
@@ -207,6 +311,7 @@ class GcodeStats:
                 for u in self.inlets
             ],
             "switches": self.switches,
+            "switches_short": self.switches_short,
             "retractions": self.retractions,
             "travel_length_mm": self.travel_length_mm,
             "extrude_length_mm": self.extrude_length_mm,

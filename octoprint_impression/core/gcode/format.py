@@ -14,6 +14,7 @@ movements below the resolution produce no output).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from functools import lru_cache
 from typing import TextIO
@@ -82,6 +83,10 @@ class GcodeFormatter:
         self.e_residual = 0.0
         self.lines = 0
         self.bytes = 0
+        #: Every move written, as rows (x, y, z, e, feed mm/s) after the move
+        #: (NaN where unknown): blocks of rows, and single rows not yet blocked.
+        self._blocks: list[np.ndarray] = []
+        self._rows: list[tuple[float, float, float, float, float]] = []
 
     # ------------------------------------------------------------------ text
 
@@ -184,6 +189,7 @@ class GcodeFormatter:
                 parts.append(f"F{feed}")
                 self.feed_mm_min = feed
         self.line(" ".join(parts))
+        self._rows.append((*self._position(), written_e or 0.0, (self.feed_mm_min or 0) / 60.0))
         return written_e if written_e is not None else 0.0
 
     def quantise_xy(self, values: np.ndarray) -> np.ndarray:
@@ -270,29 +276,88 @@ class GcodeFormatter:
         G1 Y0.5 E0.05
         G1 X2 E-1 F600
         """
+        x = np.asarray(xs, dtype=float)
+        y = np.asarray(ys, dtype=float)
+        if x.size == 0:
+            return
+        e = np.asarray(es, dtype=float)
+        fd = np.asarray(feeds_mm_min)
+        nan = math.nan
+        # Each move's start is the previous target (a dropped move equals it).
+        x_new = x != np.concatenate([[nan if self.x is None else self.x], x[:-1]])
+        y_new = y != np.concatenate([[nan if self.y is None else self.y], y[:-1]])
+        moved = x_new | y_new
+        keep = np.flatnonzero(moved)
+        if keep.size == 0:
+            return
+        fk = fd[keep]
+        f_new = fk != np.concatenate(
+            [[-1 if self.feed_mm_min is None else self.feed_mm_min], fk[:-1]]
+        )
         lines: list[str] = []
         append = lines.append
-        lastx, lasty, feed = self.x, self.y, self.feed_mm_min
-        for x, y, e, fd in zip(xs, ys, es, feeds_mm_min):
-            if x == lastx and y == lasty:
-                continue
+        for xv, yv, ev, fv, xn, yn, fn in zip(
+            x[keep].tolist(),
+            y[keep].tolist(),
+            e[keep].tolist(),
+            fk.tolist(),
+            x_new[keep].tolist(),
+            y_new[keep].tolist(),
+            f_new.tolist(),
+        ):
             line = "G1"
-            if x != lastx:
-                line += " X" + format_xyz(x)
-                lastx = x
-            if y != lasty:
-                line += " Y" + format_xyz(y)
-                lasty = y
-            if e != 0.0:
-                line += " E" + format_e(e)
-            if fd != feed:
-                line += f" F{fd}"
-                feed = fd
+            if xn:
+                line += " X" + format_xyz(xv)
+            if yn:
+                line += " Y" + format_xyz(yv)
+            if ev != 0.0:
+                line += " E" + format_e(ev)
+            if fn:
+                line += f" F{fv}"
             append(line)
         self.lines_bulk(lines)
-        self.x, self.y, self.feed_mm_min = lastx, lasty, feed
+        self.x, self.y, self.feed_mm_min = float(x[keep[-1]]), float(y[keep[-1]]), int(fk[-1])
+        z = nan if self.z is None else self.z
+        self._block(np.column_stack([x[keep], y[keep], np.full(keep.size, z), e[keep], fk / 60.0]))
+
+    # ------------------------------------------------------------------ what was written
+
+    def _position(self) -> tuple[float, float, float]:
+        nan = math.nan
+        return (
+            nan if self.x is None else self.x,
+            nan if self.y is None else self.y,
+            nan if self.z is None else self.z,
+        )
+
+    def _block(self, rows: np.ndarray) -> None:
+        if self._rows:
+            self._blocks.append(np.array(self._rows, dtype=float))
+            self._rows = []
+        self._blocks.append(rows)
+
+    def written_moves(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Every move written so far, as the printer will execute them.
+
+        Returns
+        -------
+        start, end : numpy.ndarray
+            ``float`` (n, 3): X, Y, Z before and after each move (NaN where
+            the position is unknown, after user G-code).
+        e, feed_mm_s : numpy.ndarray
+            ``float`` (n,): the ``E`` written and the feed rate in force.
+        """
+        self._block(np.zeros((0, 5)))
+        table = np.concatenate(self._blocks) if self._blocks else np.zeros((0, 5))
+        self._blocks = [table]
+        end = table[:, :3]
+        start = np.vstack([np.full((1, 3), math.nan), end[:-1]])
+        return start, end, table[:, 3], table[:, 4]
 
     def forget_position(self) -> None:
         """After user G-code (homing, a park macro) the position is unknown."""
         self.x = self.y = self.z = None
         self.feed_mm_min = None
+        # A row of NaN: the next move starts from an unknown position.
+        nan = math.nan
+        self._rows.append((nan, nan, nan, 0.0, 0.0))

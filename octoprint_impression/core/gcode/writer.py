@@ -63,7 +63,7 @@ from ..errors import ConfigError, NothingToPrint, PlacementError
 from ..progress import Progress
 from ..toolpath.model import Path, Toolpath
 from .dialects import get_dialect, normalised_ratios
-from .estimate import Box, GcodeStats, InletUsage, move_time_s, move_times_s
+from .estimate import Box, GcodeStats, InletUsage, planned_times_s
 from .format import E_DIGITS, XYZ_DIGITS, GcodeFormatter, format_number
 
 __all__ = [
@@ -241,7 +241,6 @@ class GcodeWriter:
         self.retracted = False
         self.mix: int | None = None
         # measurements
-        self.time_s = 0.0
         self.travel_mm = 0.0
         self.extrude_mm = 0.0
         self.wipe_mm = 0.0
@@ -300,9 +299,7 @@ class GcodeWriter:
 
     def _z_move(self, z: float) -> None:
         f = self.fmt
-        old = f.z
-        if f.move("G0", z=z, feed_mm_s=Z_SPEED_MM_S) is not None and old is not None:
-            self.time_s += move_time_s(abs(f.z - old), Z_SPEED_MM_S)  # type: ignore[operator]
+        f.move("G0", z=z, feed_mm_s=Z_SPEED_MM_S)
         if f.x is not None:
             self.travel_box.add(f.x, f.y, f.z)  # type: ignore[arg-type]
 
@@ -311,7 +308,6 @@ class GcodeWriter:
             return
         e = self.fmt.move("G1", e=-self.retract_mm, feed_mm_s=self.retract_speed)
         self._fed(e or 0.0)
-        self.time_s += self.retract_mm / self.retract_speed
         self.retracted = True
         self.retractions += 1
 
@@ -320,7 +316,6 @@ class GcodeWriter:
             return
         e = self.fmt.move("G1", e=self.retract_mm, feed_mm_s=self.retract_speed)
         self._fed(e or 0.0)
-        self.time_s += self.retract_mm / self.retract_speed
         self.retracted = False
 
     def _fed(self, e: float) -> None:
@@ -351,7 +346,6 @@ class GcodeWriter:
         if not known or dist > 0.0:
             f.move("G0", x=qx, y=qy, feed_mm_s=self.travel_speed)
             if known:
-                self.time_s += move_time_s(dist, self.travel_speed)
                 self.travel_mm += dist
                 self.travels += 1
                 if dist > SHORT_HOP_MM and not self.retracted:
@@ -442,7 +436,6 @@ class GcodeWriter:
         )
         self._fed(e or 0.0)
         self.prime_e += e or 0.0
-        self.time_s += move_time_s(length, p.first_layer_speed_mm_s)
         self.print_box.add(x0, y0, z)  # type: ignore[arg-type]
         self.print_box.add(f.x, f.y, z)  # type: ignore[arg-type]
         self._retract_in_place()
@@ -533,13 +526,13 @@ class GcodeWriter:
         else:
             wipe_speed = speed
             e_wipe = np.zeros(0)
-        e_all = np.concatenate([e_ext, e_wipe]).tolist()
+        e_all = np.concatenate([e_ext, e_wipe])
         feeds = [int(round(speed * 60.0))] * split
         feeds += [int(round(wipe_speed * 60.0))] * (n_seg - split)
 
         # The moves, with the switch-ahead select between point p_switch-1 and p_switch.
         mix_before = self.mix
-        qxl, qyl = qx[1:].tolist(), qy[1:].tolist()
+        qxl, qyl = qx[1:], qy[1:]
         cut = n_seg if p_switch is None else min(p_switch, n_seg)
         f.g1_xy(qxl[:cut], qyl[:cut], e_all[:cut], feeds[:cut])
         if p_switch is not None:
@@ -557,7 +550,6 @@ class GcodeWriter:
         if self.e_fed > self.e_fed_max:
             self.e_fed_max = self.e_fed
         self.extrude_mm += float(ext.sum())
-        self.time_s += float(move_times_s(ext, speed).sum())
         if split:
             bx, by = qx[: split + 1], qy[: split + 1]
             for box in (self.print_box, self.painting_box):
@@ -569,7 +561,6 @@ class GcodeWriter:
             self.e_fed += e_w
             self.e_by_mix[self.mix] += e_w  # type: ignore[index]
             self.wipe_mm += wipe_total
-            self.time_s += float(move_times_s(wipe, wipe_speed).sum())
             self.retracted = True
             self.retractions += 1
         elif retract:
@@ -585,7 +576,6 @@ class GcodeWriter:
         f.move("G0", x=0.0, y=m.bed_depth_mm, feed_mm_s=self.travel_speed)
         if old_x is not None:
             d = math.hypot(f.x - old_x, f.y - old_y)  # type: ignore[operator]
-            self.time_s += move_time_s(d, self.travel_speed)
             self.travel_mm += d
         self.travel_box.add(f.x, f.y, f.z if f.z is not None else 0.0)  # type: ignore[arg-type]
         f.line("M104 S0 ; nozzle off")
@@ -691,7 +681,7 @@ class GcodeWriter:
         return GcodeStats(
             lines=self.fmt.lines,
             bytes=self.fmt.bytes,
-            estimated_print_time_s=self.time_s,
+            estimated_print_time_s=float(planned_times_s(*self.fmt.written_moves())[1].sum()),
             filament_length_mm=self.e_fed_max,
             filament_volume_mm3=self.e_fed_max * area,
             inlets=inlets,

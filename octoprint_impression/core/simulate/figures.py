@@ -7,9 +7,9 @@ image and the coverage; :func:`nearest_mix_baseline` is the fidelity ceiling
 of the same mixes at the same size (every cell its nearest mix).
 
 Print time is given twice: ``time_s_no_accel`` (each move at its commanded
-feed rate) and ``time_s`` (each move a trapezoid at ``accel_mm_s2`` between
-junction speeds limited by ``jerk_mm_s``, Marlin's classic jerk: the speed
-at a corner is the largest at which the velocity change stays under the jerk).
+feed rate) and ``time_s``, planned as the firmware plans it by the project's
+one print-time model, :func:`..gcode.estimate.planned_times_s` (the writer's
+estimate, which OctoPrint shows, is the same model on the same moves).
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ import cv2
 import numpy as np
 
 from .. import color
+from ..gcode.estimate import planned_times_s
 from .render import Grid
 
 if TYPE_CHECKING:
@@ -32,61 +33,11 @@ __all__ = [
     "compare_to_image",
     "image_on_grid",
     "job_figures",
-    "move_times",
     "nearest_mix_baseline",
 ]
 
 #: PLA, 1.24 g/cm³.
 PLA_DENSITY_G_MM3 = 1.24e-3
-
-
-def move_times(
-    start: np.ndarray,
-    end: np.ndarray,
-    e: np.ndarray,
-    feed: np.ndarray,
-    accel: float,
-    jerk: float,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Per-move time without and with acceleration.
-
-    E-only moves (retract, unretract) run at their feed rate over ``|e|`` and
-    stop at both ends.
-
-    Returns
-    -------
-    no_accel, accel
-        ``float`` arrays (n,), seconds.
-    """
-    d = end - start
-    dist = np.sqrt((d * d).sum(axis=1))
-    e_only = dist <= 0
-    length = np.where(e_only, np.abs(e), dist)
-    v = np.maximum(feed, 1e-6)
-    t_plain = length / v
-    # Junction speeds between consecutive moves.
-    with np.errstate(invalid="ignore", divide="ignore"):
-        u = np.where(e_only[:, None], 0.0, d / np.where(dist > 0, dist, 1.0)[:, None])
-    n = len(length)
-    vj = np.zeros(max(n - 1, 0))
-    if n > 1:
-        du = np.linalg.norm(u[1:] - u[:-1], axis=1)
-        cap = np.where(du > 1e-9, jerk / np.maximum(du, 1e-9), np.inf)
-        vj = np.minimum(np.minimum(v[1:], v[:-1]), cap)
-        vj[e_only[1:] | e_only[:-1]] = 0.0
-    v0 = np.concatenate([[0.0], vj])
-    v1 = np.concatenate([vj, [0.0]])
-    # One pass of reachability: a move cannot change speed by more than its length allows.
-    v0 = np.minimum(v0, np.sqrt(v1 * v1 + 2 * accel * length))
-    v1 = np.minimum(v1, np.sqrt(v0 * v0 + 2 * accel * length))
-    peak = np.minimum(v, np.sqrt(np.maximum(accel * length + (v0 * v0 + v1 * v1) / 2, 0)))
-    peak = np.maximum(peak, np.maximum(v0, v1))
-    ramp = (2 * peak * peak - v0 * v0 - v1 * v1) / (2 * accel)
-    cruise = np.maximum(length - ramp, 0.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t_acc = (peak - v0) / accel + (peak - v1) / accel + np.where(peak > 0, cruise / peak, 0.0)
-    t_acc = np.where(length > 0, t_acc, 0.0)
-    return t_plain, t_acc
 
 
 def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -135,7 +86,7 @@ def job_figures(sim: Simulation, piece_length_mm: np.ndarray) -> dict[str, Any]:
     travel = (e == 0) & (xy > 0)
     retract_moving = (e < 0) & (xy > 0)
 
-    t_plain, t_acc = move_times(mv.start, mv.end, e, mv.feed_mm_s, p.accel_mm_s2, p.jerk_mm_s)
+    t_plain, t_acc = planned_times_s(mv.start, mv.end, e, mv.feed_mm_s, p.accel_mm_s2, p.jerk_mm_s)
 
     # Retraction state before each move: how far E is below its running peak.
     cum = np.cumsum(e)

@@ -24,7 +24,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .figures import PLA_DENSITY_G_MM3, move_times
+from ..gcode.estimate import planned_times_s
+from .figures import PLA_DENSITY_G_MM3
 
 if TYPE_CHECKING:
     from .simulator import Simulation
@@ -153,7 +154,7 @@ def purge_tower(
     e = np.concatenate([np.zeros(n), np.ones(n), np.zeros(n), np.zeros(n)])
     t_each = np.zeros(4 * n)
     for k in range(4 * n):  # each its own stop-and-go move: separate calls keep them apart
-        t_each[k] = move_times(
+        t_each[k] = planned_times_s(
             starts[k : k + 1],
             ends[k : k + 1],
             e[k : k + 1],

@@ -50,6 +50,7 @@ import numpy as np
 from .. import color
 from ..config import Settings
 from ..errors import ImpressionError, NothingToPrint
+from ..gcode.estimate import ACCEL_MM_S2, JERK_MM_S
 from .chamber import Deposit, run_chamber
 from .reader import Moves, read_gcode
 from .render import Grid, rasterise
@@ -85,7 +86,9 @@ class SimParams:
         Count the early-retraction points as covered by the residual melt
         (the paper's premise); ``False`` leaves them as gaps.
     accel_mm_s2, jerk_mm_s
-        The acceleration model of the time estimate.
+        Acceleration and X/Y jerk of the print-time model
+        (:func:`..gcode.estimate.planned_times_s`; its defaults, so the
+        simulator's time is the writer's estimate).
     long_travel_mm
         A travel longer than this must be retracted.
     """
@@ -94,8 +97,8 @@ class SimParams:
     px_per_mm: float = DEFAULT_PX_PER_MM
     ratio_tolerance: float = 0.02
     retract_fill: bool = True
-    accel_mm_s2: float = 1000.0
-    jerk_mm_s: float = 8.0
+    accel_mm_s2: float = ACCEL_MM_S2
+    jerk_mm_s: float = JERK_MM_S
     long_travel_mm: float = 2.0
 
 
