@@ -36,7 +36,11 @@ __all__ = [
 #: - ``None``: stored before versioning (development builds): may hold keys
 #:   the core no longer knows or values it refuses; :func:`repair` fixes them.
 #: - ``1``: the :class:`~octoprint_impression.core.config.Settings` tree.
-VERSION = 1
+#: - ``2``: palette mode ``auto`` and the perceptual intent became the defaults
+#:   (issue 13).  A user who never chose a mode gets them; one who keeps their
+#:   own mix list (and chose no mode) keeps what they printed with: mode
+#:   ``nearest``, intent ``colorimetric`` (:func:`_keep_own_mixes`).
+VERSION = 2
 
 CONFIG_VERSION_KEY = "_config_version"
 
@@ -163,12 +167,35 @@ def repair(stored: dict[str, Any] | None) -> tuple[dict[str, Any], list[str]]:
     return {}, problems
 
 
+def _keep_own_mixes(tree: dict[str, Any]) -> list[str]:
+    """Layout 1 → 2: a stored mix list of one's own keeps mode ``nearest`` (see :data:`VERSION`).
+
+    Before layout 2 the default mode was ``nearest`` (cluster centres onto the
+    palette's mixes); an own list (measured colours, chosen ratios) was what the
+    user meant to print with, so it stays the only choice.
+    """
+    palette = tree.get("palette")
+    mixes = palette.get("mixes") if isinstance(palette, dict) else None
+    if not isinstance(mixes, list) or mixes == defaults()["palette"]["mixes"]:
+        return []
+    image = tree.setdefault("image", {})
+    if not isinstance(image, dict) or "palette_mode" in image:
+        return []
+    image["palette_mode"] = "nearest"
+    image.setdefault("intent", "colorimetric")
+    return [
+        "the new default palette mode for the own mix list (image.palette_mode stays 'nearest')"
+    ]
+
+
 def migrate(stored: dict[str, Any] | None, current: int | None) -> tuple[dict[str, Any], list[str]]:
     """Bring a stored tree from layout ``current`` to :data:`VERSION`."""
     problems: list[str] = []
-    tree = _strip_version(stored or {})
+    tree = copy.deepcopy(_strip_version(stored or {}))
     if current is None:
         tree, problems = repair(tree)
+    if current is None or current < 2:
+        problems += _keep_own_mixes(tree)
     return tree, problems
 
 
