@@ -223,7 +223,7 @@ def test_each_retraction_row_wipes_over_its_points_with_its_length():
 
 
 def _switch_distances(job, text):
-    """Per row: XY length printed from the command of mix B to the end of A's section."""
+    """Per row: XY length extruded from the command of mix B to the end of A's section."""
     lines = text.splitlines()
     gcode = read_gcode(text, 2.0)
     b_name = job.key[0]["to"]
@@ -245,17 +245,20 @@ def _switch_distances(job, text):
         assert found is not None, row
         end = next(i for i in range(found, len(lines)) if lines[i] == f";MIX:{b_name}")
         out.append(sum(m.xy_length for m in gcode.moves
-                       if found < m.line_no < end and m.command == "G1" and m.e != 0))  # fmt: skip
+                       if found < m.line_no < end and m.command == "G1" and m.e > 0))  # fmt: skip
     return out
 
 
 @pytest.mark.parametrize("kind", ["single", "blend"])
 def test_each_switch_row_commands_the_next_mix_its_points_ahead(kind):
-    job = switch_ladder(Settings(), kind=kind, points=(5, 25, 45))
+    # One T<n> line per switch (the reader's mix commands).
+    vtools = settings_from_dict({"machine": {"dialect": "marlin-vtools"}})
+    job = switch_ladder(vtools, kind=kind, points=(5, 25, 45))
     text, _ = calibration_gcode(job)
     distances = _switch_distances(job, text)
     for row, d in zip(job.key, distances):
-        # A point is one cell step (0.2 mm; a step between rings can be diagonal).
+        # Counted in extruded points: a point is one cell step (0.2 mm; a step
+        # between rings can be diagonal).
         assert row["points"] * PITCH * 0.95 <= d <= row["points"] * PITCH * 1.5, (row, d)
     assert distances == sorted(distances)
     setting = "switch_ahead.points_single" if kind == "single" else "switch_ahead.points_mixed"

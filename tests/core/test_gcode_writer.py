@@ -151,7 +151,8 @@ def toolpath(sections_per_layer, mixes=(C, CM), layers=2, width=10.0, height=6.0
 def sample_toolpath() -> Toolpath:
     """Two mixes over two layers: a short hop, an L-shaped merged path, a short path."""
     c_paths = (
-        straight(1, 1, 9, 1),  # 40 steps, then a 0.4 mm hop: no retraction
+        # 40 steps, then a 0.4 mm hop the planner found over the mix's own area
+        replace(straight(1, 1, 9, 1), hop_after=True),
         polyline((9, 1.4), (9, 3.4), (1, 3.4)),  # L: 10 + 40 steps, cuts inside segment 2
     )
     cm_paths = (straight(1, 5, 3, 5),)  # 10 steps: shorter than 2 x 15 points
@@ -160,17 +161,23 @@ def sample_toolpath() -> Toolpath:
 
 def write(tp: Toolpath, settings: Settings | None = None, **kw) -> tuple[str, object]:
     buf = io.StringIO()
-    stats = write_gcode(tp, settings or Settings(), buf, **kw)
+    stats = write_gcode(tp, settings or _settings(), buf, **kw)
     return buf.getvalue(), stats
 
 
 def _settings(**groups) -> Settings:
-    return settings_from_dict(groups)
+    """Settings with these groups; the dialect is marlin-vtools unless given.
+
+    The rules below are read off one ``T<n>`` line per mix switch.
+    """
+    machine = {"dialect": "marlin-vtools", **groups.pop("machine", {})}
+    return settings_from_dict({"machine": machine, **groups})
 
 
 # --------------------------------------------------------------------------- golden files
 
 GOLDEN_CASES = {
+    "marlin-inplace": {"machine": {"dialect": "marlin-inplace"}},
     "marlin-vtools": {},
     "marlin-direct": {"machine": {"dialect": "marlin-direct"}},
     "reprapfirmware": {"machine": {"dialect": "reprapfirmware"}},
@@ -224,17 +231,21 @@ def _moves_between(job: Job, x0: float, x1: float, y: float) -> list[Move]:
 
 
 def test_early_retraction_wipes_over_the_last_15_points_of_a_path():
-    tp = toolpath((Section(0, (straight(1, 1, 9, 1),)), Section(1, (straight(1, 5, 9, 5),))))
+    # 60 steps: 40 along y = 1, then 20 up x = 9.
+    path = polyline((1, 1), (9, 1), (9, 5))
+    tp = toolpath((Section(0, (path,)), Section(1, (straight(1, 5, 9, 5),))))
     job = read_gcode(write(tp)[0])
-    first = [m for m in job.moves if m.end[2] == 0.3 and abs(m.end[1] - (OY + 1)) < 1e-9]
+    second_section = job.lines.index(";MIX:C+M")
+    first = [m for m in job.moves if m.end[1] > 10 and m.line_no < second_section]
     extruding = [m for m in first if m.e > 0 and m.xy_length > 0]
     wiping = [m for m in first if m.e < 0 and m.xy_length > 0]
-    # 40 steps of 0.2 mm: extrusion stops 15 points (3 mm) before the end ...
-    assert extruding[-1].end[0] == pytest.approx(OX + 1 + 25 * PITCH)
-    assert sum(m.xy_length for m in extruding) == pytest.approx(25 * PITCH)
-    assert sum(m.e for m in extruding) == pytest.approx(25 * PITCH * E_PER_MM_03, abs=1e-5)
+    # extrusion stops 15 points (3 mm) before the end ...
+    assert extruding[-1].end[:2] == pytest.approx((OX + 9, OY + 2))
+    assert sum(m.xy_length for m in extruding) == pytest.approx(45 * PITCH)
+    assert sum(m.e for m in extruding) == pytest.approx(45 * PITCH * E_PER_MM_03, abs=1e-5)
     # ... and the nozzle goes on to the end retracting exactly 4 mm on the way,
-    assert wiping[-1].end[0] == pytest.approx(OX + 9)
+    assert wiping[-1].end[:2] == pytest.approx((OX + 9, OY + 5))
+    assert sum(m.xy_length for m in wiping) == pytest.approx(15 * PITCH)
     assert sum(m.e for m in wiping) == pytest.approx(-4.0, abs=1e-9)
     # no faster than the retraction speed (35 mm/s of filament).
     for m in wiping:
@@ -248,39 +259,55 @@ def test_early_retraction_wipes_over_the_last_15_points_of_a_path():
 
 
 def test_a_retraction_point_inside_a_merged_segment_splits_it():
-    # L path: 10 steps up, then 40 steps left along one merged segment; 50 points.
-    # 15 points before the end is index 35: 25 steps into the second segment.
-    tp = toolpath((Section(0, (polyline((9, 1.4), (9, 3.4), (1, 3.4)),)),), mixes=(C,), layers=1)
+    # L path: 20 steps up, then 40 steps left along one merged segment; 60 steps.
+    # 15 points before the end is index 45: 25 steps into the second segment.
+    tp = toolpath((Section(0, (polyline((9, 1.4), (9, 5.4), (1, 5.4)),)),), mixes=(C,), layers=1)
     job = read_gcode(write(tp)[0])
     extruding = [m for m in job.extrusions if m.end[2] == 0.3 and m.end[1] > OY + 1]
     wiping = [m for m in job.moves if m.e < 0 and m.xy_length > 0]
-    assert extruding[-1].end[:2] == pytest.approx((OX + 9 - 25 * PITCH, OY + 3.4))
-    assert wiping[0].start[:2] == pytest.approx((OX + 4, OY + 3.4))
-    assert wiping[-1].end[:2] == pytest.approx((OX + 1, OY + 3.4))
+    assert extruding[-1].end[:2] == pytest.approx((OX + 9 - 25 * PITCH, OY + 5.4))
+    assert wiping[0].start[:2] == pytest.approx((OX + 4, OY + 5.4))
+    assert wiping[-1].end[:2] == pytest.approx((OX + 1, OY + 5.4))
     assert sum(m.xy_length for m in wiping) == pytest.approx(15 * PITCH)
 
 
-def test_a_path_shorter_than_twice_the_points_wipes_over_its_second_half():
-    tp = toolpath((Section(0, (straight(1, 1, 3, 1),)),), mixes=(C,), layers=1)  # 10 steps
+@pytest.mark.parametrize("steps", [10, 40, 59])
+def test_a_short_path_wipes_over_at_most_a_quarter_of_itself(steps):
+    # The paper's premise: the melt keeps flowing while the filament is pulled
+    # back; that melt comes from the path's own extrusion, so at least three
+    # quarters of the path are extruded on purpose, however short it is.
+    tp = toolpath((Section(0, (straight(1, 1, 1 + steps * PITCH, 1),)),), mixes=(C,), layers=1)
     job = read_gcode(write(tp)[0])
     path_moves = [m for m in job.moves if m.end[1] == pytest.approx(OY + 1) and m.xy_length > 0]
     extruding = [m for m in path_moves if m.e > 0]
     wiping = [m for m in path_moves if m.e < 0]
-    assert sum(m.xy_length for m in extruding) == pytest.approx(5 * PITCH)
-    assert sum(m.xy_length for m in wiping) == pytest.approx(5 * PITCH)
+    assert sum(m.xy_length for m in extruding) == pytest.approx(0.75 * steps * PITCH)
+    assert sum(m.xy_length for m in wiping) == pytest.approx(0.25 * steps * PITCH)
+    # The whole retraction is still pulled (the wipe is slower, not shorter in E).
     assert sum(m.e for m in wiping) == pytest.approx(-4.0)
+    for m in wiping:
+        assert abs(m.e) / (m.xy_length / (m.feed_mm_min / 60)) <= 35.0 + 1e-6
 
 
-def test_a_short_hop_skips_retraction_and_a_long_travel_never_does():
+def test_every_travel_retracts_except_a_short_hop_over_the_own_area():
+    # Without the planner's word that the hop stays on its own mix, even a
+    # 0.4 mm hop is retracted (the paper: "each no extrusion movement").
+    plain = toolpath((Section(0, (straight(1, 1, 9, 1), straight(9, 1.4, 1, 1.4))),), (C,), 1)
+    job = read_gcode(write(plain)[0])
+    assert job.travels and all(m.retracted_before for m in job.travels[1:])
+    # With it, the hop is travelled unretracted and the path extruded to its end ...
     text, stats = write(sample_toolpath())
     job = read_gcode(text)
     hop = [m for m in job.travels if m.xy_length <= 2.0 and not m.retracted_before]
-    assert hop, "the 0.4 mm hop between the first two paths is travelled without retracting"
-    assert all(m.retracted_before for m in job.travels if m.xy_length > 2.0)
-    assert stats.travels_over_2mm_without_retraction == 0
-    # The path before the hop is extruded to its very end.
+    assert len(hop) == 2, "the 0.4 mm hop between the first two paths, on both layers"
     before_hop = max((m for m in job.moves if m.line_no < hop[0].line_no), key=lambda m: m.line_no)
     assert before_hop.e > 0 and before_hop.end[0] == pytest.approx(OX + 9)
+    assert all(m.retracted_before for m in job.travels if m not in hop[:2])
+    assert stats.travels_over_2mm_without_retraction == 0
+    # ... but never one longer than SHORT_HOP_MM, whatever the planner said.
+    far = replace(straight(1, 1, 9, 1), hop_after=True)
+    job = read_gcode(write(toolpath((Section(0, (far, straight(9, 4, 1, 4))),), (C,), 1))[0])
+    assert all(m.retracted_before for m in job.travels[1:])
 
 
 def test_without_retraction_long_travels_are_counted():
@@ -298,31 +325,107 @@ def _switch_position(job: Job, command: str) -> tuple[float, float]:
     return before.end[:2]
 
 
-def test_switch_to_a_blend_is_issued_35_points_ahead_across_paths():
-    # Section C: two 20-step paths; next mix C+M blends two inlets: 35 points
-    # ahead = 20 points of the last path + 15 of the one before (its index 5).
-    paths = (straight(1, 1, 5, 1), straight(1, 4, 5, 4))
+def test_switch_to_a_blend_is_issued_35_extruded_points_ahead_across_paths():
+    # Section C: two 40-step paths, each wiping its last 10 points (a quarter),
+    # so each extrudes 30.  The next mix C+M blends two inlets: 35 extruded
+    # points ahead = 30 of the last path + 5 of the one before (its index 25).
+    paths = (straight(1, 1, 9, 1), straight(1, 4, 9, 4))
     tp = toolpath((Section(0, paths), Section(1, (straight(1, 5, 9, 5),))), layers=1)
-    job = read_gcode(write(tp)[0])
-    assert _switch_position(job, "T1") == pytest.approx((OX + 1 + 5 * PITCH, OY + 1))
+    text, stats = write(tp)
+    job = read_gcode(text)
+    assert _switch_position(job, "T1") == pytest.approx((OX + 1 + 25 * PITCH, OY + 1))
+    assert stats.switches_short == 0
 
 
-def test_switch_to_a_single_filament_is_issued_15_points_ahead():
-    paths = (straight(1, 1, 5, 1), straight(1, 4, 5, 4))
+def test_switch_to_a_single_filament_is_issued_15_extruded_points_ahead():
+    paths = (straight(1, 1, 9, 1), straight(1, 4, 9, 4))
     tp = toolpath((Section(1, paths), Section(0, (straight(1, 5, 9, 5),))), layers=1)
     job = read_gcode(write(tp)[0])
-    assert _switch_position(job, "T0") == pytest.approx((OX + 1 + 5 * PITCH, OY + 4))
+    # The last path extrudes its first 30 points: 15 before that is index 15.
+    assert _switch_position(job, "T0") == pytest.approx((OX + 1 + 15 * PITCH, OY + 4))
 
 
 def test_a_transition_volume_sets_the_points_ahead():
-    # 0.5 mm3 / (0.4 x 0.3 x 0.2 mm3 per point) = 20.8 -> 21 points before the end
-    # of a 40-step path: index 19.
+    # 0.5 mm3 / (0.4 x 0.3 x 0.2 mm3 per point) = 20.8 -> 21 extruded points
+    # before the last extrusion of a 40-step path (index 30): index 9.
     settings = _settings(switch_ahead={"transition_volume_mm3": 0.5})
     tp = toolpath(
         (Section(0, (straight(1, 1, 9, 1),)), Section(1, (straight(1, 5, 9, 5),))), layers=1
     )
     job = read_gcode(write(tp, settings)[0])
-    assert _switch_position(job, "T1") == pytest.approx((OX + 1 + 19 * PITCH, OY + 1))
+    assert _switch_position(job, "T1") == pytest.approx((OX + 1 + 9 * PITCH, OY + 1))
+
+
+def _extruded_after_switches(job: Job) -> list[float]:
+    """For every mix switch: extruded length from the command to its section's end."""
+    marks = [n for n, line in enumerate(job.lines) if line.startswith(";MIX:")]
+    out = []
+    for n, _cmd in job.mix_commands()[1:]:
+        end = next((k for k in marks if k > n), len(job.lines))
+        out.append(sum(m.xy_length for m in job.extrusions if n < m.line_no < end))
+    return out
+
+
+@pytest.mark.parametrize(
+    ("single", "mixed"), [(15, 35), (0, 0), (5, 40)], ids=["paper", "zero", "other"]
+)
+def test_every_switch_extrudes_its_points_before_the_mix_ends(single, mixed):
+    # Paths of several lengths (some wiping a quarter, some a full 15 points)
+    # and a short hop: the extruded length between each mix command and the
+    # end of the current mix's extrusion is exactly the points asked for.
+    c = (
+        replace(polyline((1, 1), (9, 1), (9, 2)), hop_after=True),
+        polyline((9, 2.4), (1, 2.4), (1, 3.4)),
+        straight(1, 4.2, 4, 4.2),
+    )
+    cm = (polyline((1, 5), (9, 5), (9, 5.8)), straight(6, 4.2, 9, 4.2))
+    y = (straight(5, 3.2, 9, 3.2), polyline((2, 0.4), (9, 0.4), (9, 0.8)))
+    tp = toolpath((Section(0, c), Section(1, cm), Section(2, y)), mixes=(C, CM, Y), layers=3)
+    s = _settings(switch_ahead={"points_single": single, "points_mixed": mixed})
+    text, stats = write(tp, s)
+    job = read_gcode(text)
+    # Layer order C, CM, Y / Y, CM, C / C, CM, Y: switches to CM, Y, CM, C, CM, Y.
+    wanted = [mixed, single, mixed, single, mixed, single]
+    got = _extruded_after_switches(job)
+    assert len(got) == len(wanted) == stats.switches
+    for length, points in zip(got, wanted):
+        assert length == pytest.approx(points * PITCH, abs=1e-6)
+    assert stats.switches_short == 0
+
+
+def test_a_section_shorter_than_the_switch_ahead_is_reported():
+    # 20 steps extruding 15 points cannot hold 35 points ahead: the command
+    # comes at the section's start, and the stats say so.
+    tp = toolpath(
+        (Section(0, (straight(1, 1, 5, 1),)), Section(1, (straight(1, 5, 9, 5),))), layers=1
+    )
+    text, stats = write(tp)
+    job = read_gcode(text)
+    assert _extruded_after_switches(job) == [pytest.approx(15 * PITCH)]
+    assert stats.switches_short == 1
+
+
+def test_a_section_may_state_its_own_switch_ahead():
+    paths = (straight(1, 1, 9, 1),)
+    sec = Section(0, paths, switch_points=4)
+    tp = toolpath((sec, Section(1, (straight(1, 5, 9, 5),))), layers=1)
+    job = read_gcode(write(tp)[0])
+    assert _extruded_after_switches(job) == [pytest.approx(4 * PITCH)]
+
+
+def test_a_path_may_state_its_own_retraction():
+    own = replace(straight(1, 1, 9, 1), retract_points=4, retract_mm=2.5)
+    tp = toolpath((Section(0, (own, straight(1, 4, 9, 4))),), mixes=(C,), layers=1)
+    job = read_gcode(write(tp)[0], retract_mm=2.5)
+    wiping = [m for m in job.moves if m.e < 0 and m.xy_length > 0]
+    first = [m for m in wiping if m.end[1] == pytest.approx(OY + 1)]
+    assert sum(m.xy_length for m in first) == pytest.approx(4 * PITCH)
+    assert sum(m.e for m in first) == pytest.approx(-2.5)
+    # The push-back returns what this path pulled, not the settings' 4 mm.
+    push = next(m for m in job.moves if m.line_no > first[-1].line_no and m.e > 0)
+    assert push.xy_length == 0 and push.e == pytest.approx(2.5)
+    second = [m for m in wiping if m.end[1] == pytest.approx(OY + 4)]
+    assert sum(m.e for m in second) == pytest.approx(-4.0)
 
 
 def test_each_switch_falls_in_the_section_before_the_mix_it_selects():

@@ -91,7 +91,8 @@ def _square_paths(side_cells: int, pitch: float) -> tuple[Path, ...]:
 
 
 def _moved(paths: Sequence[Path], dx: float, dy: float) -> tuple[Path, ...]:
-    return tuple(Path(p.points + (dx, dy), p.point_index, p.closed) for p in paths)
+    # replace keeps what the planner said about each path (hops, flow)
+    return tuple(dataclasses.replace(p, points=p.points + (dx, dy)) for p in paths)
 
 
 def _ticks(n: int, x0: float, y0: float, height: float, pitch: float) -> tuple[Path, ...]:
@@ -211,16 +212,16 @@ def retraction_ladder(
     height = n * side_mm + (n - 1) * ROW_GAP_MM
 
     paths: list[Path] = []
-    retraction: dict[int, tuple[int, float]] = {}
     boxes = []
     for r, (p, length) in enumerate(rows):
         y0 = height - side_mm - r * (side_mm + ROW_GAP_MM)
         row_paths = list(_ticks(r + 1, pitch, y0, side_mm, pitch))
         for k in range(squares):
             row_paths += _moved(_square_paths(side, pitch), x_sq + k * (side_mm + spacing_mm), y0)
-        for path in row_paths:
-            retraction[id(path)] = (p, length)
-        paths += row_paths
+        # The row's own retraction, as data the writer reads.
+        paths += [
+            dataclasses.replace(path, retract_points=p, retract_mm=length) for path in row_paths
+        ]
         boxes.append((0.0, y0, width, y0 + side_mm))
 
     planned = plan_mixes(settings.palette, [chosen])
@@ -252,10 +253,7 @@ def retraction_ladder(
         )
     summary = {"rows": n, "mix": chosen.name, "squares_per_row": squares, "layers": layers,
                "size_mm": [toolpath.width_mm, toolpath.height_mm]}  # fmt: skip
-    return CalibrationJob(
-        "retraction", toolpath, eff, tuple(key), tuple(comments), summary,
-        path_retraction=retraction,
-    )  # fmt: skip
+    return CalibrationJob("retraction", toolpath, eff, tuple(key), tuple(comments), summary)
 
 
 def _default_pair(settings: Settings, kind: str) -> tuple[Mix, Mix]:
@@ -347,7 +345,6 @@ def switch_ladder(
     height = n * side_mm + (n - 1) * ROW_GAP_MM
 
     sections: list[Section] = []
-    switch: dict[int, int] = {}
     boxes = []
     for r, p in enumerate(pts):
         y0 = height - side_mm - r * (side_mm + ROW_GAP_MM)
@@ -357,9 +354,9 @@ def switch_ladder(
             + _moved(_square_paths(side, pitch), x_a, y0)
         )
         b_paths = _moved(_square_paths(side, pitch), x_b, y0)
-        switch[id(a_paths)] = p
-        switch[id(b_paths)] = 0  # back to A at B's end: lands in the next lead-in
-        sections += [Section(0, a_paths), Section(1, b_paths)]
+        # The row's switch-ahead, as data the writer reads; back to A at B's
+        # end with none: that transition lands in the next row's lead-in.
+        sections += [Section(0, a_paths, switch_points=p), Section(1, b_paths, switch_points=0)]
         boxes.append((0.0, y0, width, y0 + side_mm))
 
     planned = plan_mixes(settings.palette, [a, b])
@@ -395,6 +392,4 @@ def switch_ladder(
         )
     summary = {"rows": n, "kind": kind, "from": a.name, "to": b.name, "layers": layers,
                "size_mm": [toolpath.width_mm, toolpath.height_mm], "setting": setting}  # fmt: skip
-    return CalibrationJob(
-        "switch", toolpath, eff, tuple(key), tuple(comments), summary, section_switch=switch
-    )
+    return CalibrationJob("switch", toolpath, eff, tuple(key), tuple(comments), summary)

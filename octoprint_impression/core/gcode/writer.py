@@ -15,25 +15,31 @@
    points with ``G1 … E-`` moves that together retract
    ``retraction.length_mm``: a wipe-retract, so the melt left in the nozzle
    fills the path's end instead of oozing along the travel.  The wipe is as
-   slow as needed to keep E within ``retraction.speed_mm_s``.  A path of
-   fewer than twice that many points wipe-retracts over its second half
-   (proportionally shorter), so even a tiny region gets extruded.  The
-   travel follows at travel speed (with an optional Z-hop); the filament is
-   pushed back (``G1 E+``) at the start of the next path.  A hop of at most
-   :data:`SHORT_HOP_MM` to the next path of the same layer is travelled without
-   retracting (and the path is extruded to its end); every longer travel is
-   retracted.
+   slow as needed to keep E within ``retraction.speed_mm_s``.  It covers at
+   most :data:`~..toolpath.model.MAX_WIPE_SHARE` of a path (a shorter path
+   gets a proportionally shorter wipe that still pulls the whole length), so
+   every path is mostly extruded on purpose.  The travel follows at travel
+   speed (with an optional Z-hop); the filament is pushed back (``G1 E+``,
+   exactly what was pulled) at the start of the next path.  Every travel is
+   retracted (the paper: "each no extrusion movement") except a hop of at
+   most :data:`SHORT_HOP_MM` to the next path of the same section that the
+   planner found to stay over the mix's own area (``Path.hop_after``); that
+   path is extruded to its end.  A path or section may carry its own
+   retraction or switch-ahead (``Path.retract_points``/``retract_mm``,
+   ``Section.switch_points``: the calibration ladders).
 
    *Switch-ahead.*  The next section's mix is commanded
    ``switch_ahead.points_single`` (next mix one filament) or ``points_mixed``
-   (a blend) points before the current section's last path ends, so the
-   nozzle's transition is printed at the end of one area and the start of the
-   next.  When ``switch_ahead.transition_volume_mm3`` is set it wins: the
-   number of points is ``ceil(volume / (line_width × layer_height ×
-   point_pitch))``.  Points are counted backwards over the section's paths;
-   a section shorter than that gets the command at its start.  The counted
-   points include the wipe-retract tail (both are counted along the path, as
-   the paper counts them).
+   (a blend) *extruded* points before the current section's last extrusion
+   (where its last path's wipe begins), so the nozzle's transition is printed
+   inside the area being finished, as the paper intends.  When
+   ``switch_ahead.transition_volume_mm3`` is set it wins: the number of
+   points is ``ceil(volume / (line_width × layer_height × point_pitch))``.
+   Points are counted backwards over the extruded parts of the section's
+   paths (wipes and hops do not count); a section that extrudes fewer gets
+   the command at its start, counted in ``GcodeStats.switches_short``.
+   ``Path.flow`` scales the extrusion of single segments (the walker's
+   diagonals).
 
    Both place a point by interpolating ``Path.point_index`` along a merged
    segment, which the writer splits there.  Every path is followed vertex by
@@ -61,7 +67,7 @@ import numpy as np
 from ..config import Settings
 from ..errors import ConfigError, NothingToPrint, PlacementError
 from ..progress import Progress
-from ..toolpath.model import Path, Toolpath
+from ..toolpath.model import SHORT_HOP_MM, Path, Toolpath, wipe_points
 from .dialects import get_dialect, normalised_ratios
 from .estimate import Box, GcodeStats, InletUsage, planned_times_s
 from .format import E_DIGITS, XYZ_DIGITS, GcodeFormatter, format_number
@@ -76,8 +82,6 @@ __all__ = [
     "write_gcode",
 ]
 
-#: Travels up to this long between paths of a layer may skip retraction.
-SHORT_HOP_MM = 2.0
 #: Feed rate of Z moves (layer changes, hops, park); most Z axes top out near 10 mm/s.
 Z_SPEED_MM_S = 10.0
 #: Height the nozzle rises to before the first travel and above the print to park.
@@ -239,6 +243,7 @@ class GcodeWriter:
 
         # printer state
         self.retracted = False
+        self.pulled_mm = self.retract_mm  # what the current retraction pulled
         self.mix: int | None = None
         # measurements
         self.travel_mm = 0.0
@@ -248,6 +253,7 @@ class GcodeWriter:
         self.long_unretracted = 0
         self.retractions = 0
         self.selects = 0
+        self.switches_short = 0
         self.e_fed = 0.0  # net filament fed (all inlets), mm
         self.e_fed_max = 0.0
         self.e_by_mix = [0.0] * len(toolpath.mixes)
@@ -303,18 +309,22 @@ class GcodeWriter:
         if f.x is not None:
             self.travel_box.add(f.x, f.y, f.z)  # type: ignore[arg-type]
 
-    def _retract_in_place(self) -> None:
-        if self.retracted or self.retract_mm <= 0:
+    def _retract_in_place(self, length_mm: float | None = None) -> None:
+        length = self.retract_mm if length_mm is None else length_mm
+        if self.retracted or length <= 0:
             return
-        e = self.fmt.move("G1", e=-self.retract_mm, feed_mm_s=self.retract_speed)
+        e = self.fmt.move("G1", e=-length, feed_mm_s=self.retract_speed)
         self._fed(e or 0.0)
         self.retracted = True
+        self.pulled_mm = length
         self.retractions += 1
 
     def _unretract(self) -> None:
+        """Push back exactly what the last retraction pulled (a path may pull its own length)."""
         if not self.retracted:
             return
-        e = self.fmt.move("G1", e=self.retract_mm, feed_mm_s=self.retract_speed)
+        length = self.pulled_mm
+        e = self.fmt.move("G1", e=length, feed_mm_s=self.retract_speed)
         self._fed(e or 0.0)
         self.retracted = False
 
@@ -447,16 +457,49 @@ class GcodeWriter:
             return int(math.ceil(sa.transition_volume_mm3 / per_point - 1e-9))
         return sa.points_mixed if self.tp.mixes[mix].is_blend else sa.points_single
 
-    @staticmethod
-    def _switch_place(paths: tuple[Path, ...], points: int) -> tuple[int, float]:
-        """(path, point index) ``points`` cell steps before the section's end."""
+    def _path_ends(
+        self, paths: tuple[Path, ...], next_in_section: list[Path | None]
+    ) -> list[tuple[bool, float, float]]:
+        """``(retract, wipe_points, retract_mm)`` of each path of a section.
+
+        Every path retracts at its end (the paper retracts on "each no
+        extrusion movement") except one whose planner marked the hop to the
+        next path of its section as staying over its own mix
+        (:attr:`Path.hop_after`), when that hop is indeed at most
+        :data:`SHORT_HOP_MM`.  The wipe covers the path's retraction points,
+        at most :data:`~..toolpath.model.MAX_WIPE_SHARE` of the path.
+        """
+        out = []
+        for path, nxt in zip(paths, next_in_section):
+            length = self.retract_mm if path.retract_mm is None else float(path.retract_mm)
+            points = self.retract_points if path.retract_points is None else path.retract_points
+            retract = length > 0
+            if retract and path.hop_after and nxt is not None:
+                d = nxt.points[0] - path.points[-1]
+                retract = math.hypot(float(d[0]), float(d[1])) > SHORT_HOP_MM
+            steps = float(path.point_index[-1])
+            wipe = wipe_points(steps, points) if retract else 0.0
+            out.append((retract, wipe, length))
+        return out
+
+    def _switch_place(
+        self, paths: tuple[Path, ...], ends: list[tuple[bool, float, float]], points: int
+    ) -> tuple[int, float, bool]:
+        """(path, point index, in full) ``points`` *extruded* points before the section's end.
+
+        Counted backwards from the last extruding point of the section (where
+        its last path's wipe-retraction begins), over the extruded parts of
+        its paths only, so the transition material lands inside the area
+        being finished, as the paper intends.  A section that extrudes fewer
+        points gets the command at its start (``in full`` is False).
+        """
         remaining = float(points)
         for k in range(len(paths) - 1, -1, -1):
-            steps = float(paths[k].point_index[-1])
-            if remaining <= steps:
-                return k, steps - remaining
-            remaining -= steps
-        return 0, 0.0
+            extruded = float(paths[k].point_index[-1]) - ends[k][1]
+            if remaining <= extruded:
+                return k, extruded - remaining, True
+            remaining -= extruded
+        return 0, 0.0, False
 
     def _path(
         self,
@@ -466,13 +509,14 @@ class GcodeWriter:
         speed: float,
         switch_at: float | None,
         switch_mix: int | None,
-        next_start: tuple[float, float] | None,
+        end: tuple[bool, float, float],
     ) -> None:
         """One path: travel, unretract, extrude, switch-ahead, wipe-retract.
 
-        Vectorised per path (numpy for positions, lengths, E and times; Python
-        only to join the words of each line), since a large painting has a few
-        hundred thousand moves.
+        ``end`` is ``(retract, wipe_points, retract_mm)`` from
+        :meth:`_path_ends`.  Vectorised per path (numpy for positions,
+        lengths, E and times; Python only to join the words of each line),
+        since a large painting has a few hundred thousand moves.
         """
         f = self.fmt
         xs = self.off_x + self.sign_x * path.points[:, 0]
@@ -483,14 +527,10 @@ class GcodeWriter:
         self._travel_to(float(xs[0]), float(ys[0]), z)
         self._unretract()
 
-        # Retract at the end unless the next path starts within a short hop.
-        retract = self.retract_mm > 0
-        if retract and next_start is not None:
-            hop = math.hypot(next_start[0] - float(xs[-1]), next_start[1] - float(ys[-1]))
-            retract = hop > SHORT_HOP_MM
-        wipe_points = min(float(self.retract_points), steps / 2.0) if retract else 0.0
+        retract, wipe_pts, retract_mm = end
         t_switch = None if switch_at is None else min(max(switch_at, 0.0), steps)
-        t_wipe = steps - wipe_points if retract and wipe_points > 0 else None
+        t_wipe = steps - wipe_pts if retract and wipe_pts > 0 else None
+        flow = None if path.flow is None else np.asarray(path.flow, float)
 
         # Insert the counted points (interpolated in index) as extra vertices.
         cuts = sorted(t for t in (t_switch, t_wipe) if t is not None)
@@ -499,6 +539,9 @@ class GcodeWriter:
             at = np.searchsorted(idx, cuts, side="right")
             xs = np.insert(xs, at, np.interp(cuts, idx, xs))
             ys = np.insert(ys, at, np.interp(cuts, idx, ys))
+            if flow is not None:  # both halves of a split segment keep its flow
+                seg = np.clip(at - 1, 0, len(flow) - 1)
+                flow = np.insert(flow, at - 1, flow[seg])
             new_pos = [int(a) + k for k, a in enumerate(at)]
             # Equal cut indices: the switch sorts first (it is issued before the wipe).
             for t, pos in zip(cuts, new_pos):
@@ -515,13 +558,13 @@ class GcodeWriter:
 
         # Extrusion: the formatter rounds and carries (rounding never accumulates).
         ext = d[:split]
-        e_ext, ext_total = f.carry_e(ext * e_per_mm)
+        e_ext, ext_total = f.carry_e(ext * e_per_mm * (1.0 if flow is None else flow[:split]))
 
         wipe = d[split:]
         wipe_total = float(np.cumsum(wipe)[-1]) if len(wipe) else 0.0
         if wipe_total > 0.0:
-            wipe_speed = max(1.0, min(speed, self.retract_speed * wipe_total / self.retract_mm))
-            target = np.round(-self.retract_mm * (np.cumsum(wipe) / wipe_total), E_DIGITS)
+            wipe_speed = max(1.0, min(speed, self.retract_speed * wipe_total / retract_mm))
+            target = np.round(-retract_mm * (np.cumsum(wipe) / wipe_total), E_DIGITS)
             e_wipe = np.diff(target, prepend=0.0)
         else:
             wipe_speed = speed
@@ -556,15 +599,16 @@ class GcodeWriter:
                 box.add(float(bx.min()), float(by.min()), f.z)  # type: ignore[arg-type]
                 box.add(float(bx.max()), float(by.max()), f.z)  # type: ignore[arg-type]
         if wipe_total > 0.0:
-            e_w = -self.retract_mm if len(e_wipe) else 0.0
+            e_w = -retract_mm if len(e_wipe) else 0.0
             # the wipe's E went to the mix active during it (after any switch before it)
             self.e_fed += e_w
             self.e_by_mix[self.mix] += e_w  # type: ignore[index]
             self.wipe_mm += wipe_total
             self.retracted = True
+            self.pulled_mm = retract_mm
             self.retractions += 1
         elif retract:
-            self._retract_in_place()
+            self._retract_in_place(retract_mm)
 
     def _end(self, end_lines: list[str]) -> None:
         f, m = self.fmt, self.s.machine
@@ -623,25 +667,19 @@ class GcodeWriter:
 
             nxt = flat[pos + 1] if pos + 1 < len(flat) else None
             next_section = tp.layers[nxt[0]].sections[nxt[1]] if nxt else None
+            paths = section.paths
+            ends = self._path_ends(paths, [*paths[1:], None])
             switch_path, switch_at, switch_mix = -1, None, None
             if next_section is not None and next_section.mix != section.mix:
                 switch_mix = next_section.mix
-                n_ahead = self._switch_points(switch_mix, layer.height_mm)
-                switch_path, switch_at = self._switch_place(section.paths, n_ahead)
+                n_ahead = section.switch_points
+                if n_ahead is None:
+                    n_ahead = self._switch_points(switch_mix, layer.height_mm)
+                switch_path, switch_at, in_full = self._switch_place(paths, ends, n_ahead)
+                if not in_full:
+                    self.switches_short += 1
 
-            for pi, path in enumerate(section.paths):
-                if pi + 1 < len(section.paths):
-                    nxt_path = section.paths[pi + 1]
-                elif nxt is not None and nxt[0] == li:
-                    nxt_path = next_section.paths[0]  # type: ignore[union-attr]
-                else:
-                    nxt_path = None
-                next_start = None
-                if nxt_path is not None:
-                    next_start = (
-                        self.off_x + self.sign_x * float(nxt_path.points[0, 0]),
-                        self.off_y + float(nxt_path.points[0, 1]),
-                    )
+            for pi, path in enumerate(paths):
                 self._path(
                     path,
                     layer.z_mm,
@@ -649,7 +687,7 @@ class GcodeWriter:
                     speed,
                     switch_at if pi == switch_path else None,
                     switch_mix,
-                    next_start,
+                    ends[pi],
                 )
                 done_points += path.n_points
                 if done_points >= next_report:
@@ -686,6 +724,7 @@ class GcodeWriter:
             filament_volume_mm3=self.e_fed_max * area,
             inlets=inlets,
             switches=max(self.selects - 1, 0),
+            switches_short=self.switches_short,
             retractions=self.retractions,
             travel_length_mm=self.travel_mm,
             extrude_length_mm=self.extrude_mm,

@@ -8,13 +8,38 @@ mirror) and Z.  What the preview draws is what the writer prints.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Optional
 
 import numpy as np
 
 from ..plan import PlanMix
 
-__all__ = ["Layer", "Path", "Section", "Toolpath"]
+__all__ = ["MAX_WIPE_SHARE", "SHORT_HOP_MM", "Layer", "Path", "Section", "Toolpath", "wipe_points"]
+
+#: Longest travel that may skip retraction, and only where it stays over its
+#: own mix's printed area (:attr:`Path.hop_after`).  The paper retracts on
+#: "each no extrusion movement"; a hop this short over the mix's own lines
+#: drops at most a little of the same colour on them.
+SHORT_HOP_MM = 2.0
+
+#: Largest share of a path that its early retraction may wipe over.  The
+#: paper's premise: the melt under pressure when extrusion stops keeps
+#: flowing while the filament is pulled back, so the wiped points are still
+#: printed by it.  That melt is what the extrusion before built up; a
+#: quarter keeps at least three quarters of every path deliberately extruded
+#: (a short innermost ring is never painted by ooze alone).  A path too short
+#: for its retraction points gets a proportionally shorter (and slower) wipe
+#: that still pulls the whole retraction length.
+MAX_WIPE_SHARE = 0.25
+
+
+def wipe_points(steps: float, retract_points: float) -> float:
+    """Points a path of ``steps`` cell steps wipes over while retracting.
+
+    >>> wipe_points(100, 15), wipe_points(20, 15)
+    (15.0, 5.0)
+    """
+    return float(min(float(retract_points), MAX_WIPE_SHARE * float(steps)))
 
 
 @dataclass(frozen=True)
@@ -34,11 +59,27 @@ class Path:
         linearly in index to place a counted point on a merged segment.
     closed
         True for a ring whose last vertex joins its first.
+    flow
+        Optional ``float`` array (n - 1,): relative flow of each segment
+        (``None``: 1 everywhere).  The walker's diagonal steps are √2 long but
+        paint one point's area, so they extrude 1/√2 per mm.
+    hop_after
+        True when the travel to the next path of the same section is a short
+        hop (at most :data:`SHORT_HOP_MM`) that stays over this mix's own
+        area: the writer then extrudes this path to its end and does not
+        retract.  Every other travel is retracted.
+    retract_points, retract_mm
+        This path's early retraction when it differs from the settings
+        (calibration ladders); ``None``: ``settings.retraction``.
     """
 
     points: np.ndarray
     point_index: np.ndarray
     closed: bool = False
+    flow: Optional[np.ndarray] = None
+    hop_after: bool = False
+    retract_points: Optional[int] = None
+    retract_mm: Optional[float] = None
 
     @property
     def n_points(self) -> int:
@@ -53,10 +94,15 @@ class Path:
 
 @dataclass(frozen=True)
 class Section:
-    """All paths of one mix in one layer, in print order."""
+    """All paths of one mix in one layer, in print order.
+
+    ``switch_points``, when not ``None``, replaces the settings' switch-ahead
+    for the mix commanded at this section's end (calibration ladders).
+    """
 
     mix: int  # index into Toolpath.mixes
     paths: tuple[Path, ...]
+    switch_points: Optional[int] = None
 
 
 @dataclass(frozen=True)
