@@ -24,6 +24,7 @@ from .colorplan import load_for_settings, make_color_plan
 from .config import Settings
 from .fileio import atomic_output
 from .gcode.estimate import GcodeStats
+from .gcode.format import NullSink
 from .gcode.writer import check_settings, write_gcode
 from .image.io import LoadedImage
 from .jsonsafe import json_safe
@@ -85,13 +86,6 @@ class PreviewResult:
     #: The predicted print (``preview(..., predict=True)``): the simulation of
     #: the very G-code :func:`convert` would write, against the source image.
     predicted: Evaluation | None = None
-
-
-class _CountingSink:
-    """A text stream that discards everything (the formatter counts lines and bytes)."""
-
-    def write(self, text: str) -> int:
-        return len(text)
 
 
 def _timed(fn: Callable[[], T]) -> tuple[T, float]:
@@ -218,7 +212,7 @@ def preview(
         image = load_for_settings(image, settings)  # once, for the plan and the comparison
     plan, toolpath, times = _plan_and_toolpath(image, settings, job)
     lo, hi = STAGES["gcode"]
-    sink: Any = io.StringIO() if predict else _CountingSink()
+    sink: Any = io.StringIO() if predict else NullSink()
     gcode, times["gcode"] = _timed(
         lambda: write_gcode(toolpath, settings, sink, source_name=name, progress=job.sub(lo, hi))
     )

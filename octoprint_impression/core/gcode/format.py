@@ -21,7 +21,14 @@ from typing import TextIO
 
 import numpy as np
 
-__all__ = ["E_DIGITS", "XYZ_DIGITS", "XYZ_EPSILON_MM", "GcodeFormatter", "format_number"]
+__all__ = [
+    "E_DIGITS",
+    "XYZ_DIGITS",
+    "XYZ_EPSILON_MM",
+    "GcodeFormatter",
+    "NullSink",
+    "format_number",
+]
 
 #: Decimals of X, Y and Z (1 µm, far below any printer's resolution).
 XYZ_DIGITS = 3
@@ -55,6 +62,20 @@ def format_xyz(value: float) -> str:
 def format_e(value: float) -> str:
     """:func:`format_number` with :data:`E_DIGITS` (cached)."""
     return format_number(value, E_DIGITS)
+
+
+class NullSink:
+    """A text stream that keeps nothing: for a run that wants only the figures.
+
+    The formatter counts the lines and bytes itself, so writing a job into
+    this measures it without holding its text.
+
+    >>> NullSink().write("G1 X1\\n")
+    6
+    """
+
+    def write(self, text: str) -> int:
+        return len(text)
 
 
 class GcodeFormatter:
