@@ -14,7 +14,9 @@ anonymous callers because ``is_api_protected`` is True):
 ``POST calibration_*``              see :mod:`.calibration_api`
 ==================================  ==========================================
 
-Errors are ``{"error": message}`` with 400 (bad input), 403 or 404.
+Errors are ``{"error": message}`` with 400 (bad input), 403 or 404 (500 when
+a worker job fails on its own account).  Whatever computes colours runs in the
+worker process (:mod:`.jobs`), never in OctoPrint's.
 """
 
 from __future__ import annotations
@@ -32,12 +34,13 @@ from flask_babel import gettext
 from octoprint.access.permissions import Permissions
 
 from . import settings as plugin_settings
-from .calibration_api import CALIBRATION_COMMANDS
-from .core.config import DIALECTS, parse_color, settings_from_dict
+from .calibration_api import CALIBRATION_COMMANDS, worker_error_response
+from .core.config import DIALECTS, settings_from_dict, settings_to_dict
 from .core.errors import ConfigError
 from .slicer import PROFILE_KEYS, build_settings
 
 __all__ = ["COMMANDS", "ImpressionApi", "SlicingEvents", "refuse_non_object_commands"]
+from .worker import WorkerCancelled, WorkerError
 
 COMMANDS: dict[str, list[str]] = {
     "colors": ["palette"],
@@ -86,13 +89,6 @@ def dialects() -> list[dict[str, str]]:
 
 def _error(code: int, message: str) -> Any:
     flask.abort(code, description=message)
-
-
-def _hex(color: str) -> str:
-    kind, value = parse_color(color)
-    if kind != "hex":  # inlet colours are hex; be tolerant anyway
-        return color
-    return "#" + "".join(f"{round(c * 255):02x}" for c in value)
 
 
 class SlicingEvents:
@@ -217,26 +213,15 @@ class ImpressionApi:
     def _cmd_colors(self, data: dict[str, Any]) -> Any:
         self._require(self._preview_permission())
         try:
-            palette = settings_from_dict({"palette": data.get("palette")}).palette
+            palette = settings_to_dict(settings_from_dict({"palette": data.get("palette")}))[
+                "palette"
+            ]
         except ConfigError as exc:
             return flask.make_response(flask.jsonify({"error": str(exc)}), 400)
-        from .core.palette import palette_colors
-
-        mixes = palette_colors(palette)
-        return flask.jsonify(
-            {
-                "mixes": [
-                    {
-                        "name": m.name,
-                        "rgb": m.rgb_hex,
-                        "lab": [round(float(v), 3) for v in m.lab],
-                        "measured": bool(m.measured),
-                    }
-                    for m in mixes
-                ],
-                "inlets": [{"name": i.name, "rgb": _hex(i.color)} for i in palette.inlets],
-            }
-        )
+        try:
+            return flask.jsonify(self._plugin.run_worker_job("colors", {"palette": palette}))
+        except (WorkerError, WorkerCancelled) as exc:
+            return worker_error_response(exc)
 
     def _cmd_preview(self, data: dict[str, Any]) -> Any:
         self._require(self._preview_permission())
@@ -253,8 +238,6 @@ class ImpressionApi:
             )
         except ConfigError as exc:
             return flask.make_response(flask.jsonify({"error": str(exc)}), 400)
-        from .core.config import settings_to_dict
-
         source = {
             "path": path,
             "download_url": flask.url_for("index") + "downloads/files/local/" + quote(path),

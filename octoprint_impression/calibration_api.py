@@ -20,13 +20,15 @@ photo route                     PREVIEW: measure a photo of the card (stores
 The key of each job made is kept in the plugin's data folder, so a photo is
 read against the card that was actually printed, not one made from settings
 edited since.
+
+Everything that computes (making the G-code, predicting and comparing colours,
+reading a photo) runs in the worker process (:mod:`.jobs`): OctoPrint's own
+process only checks permissions and input, stores, and answers.
 """
 
 from __future__ import annotations
 
-import base64
 import contextlib
-import dataclasses
 import datetime as _dt
 import json
 import os
@@ -41,6 +43,7 @@ from . import settings as plugin_settings
 from .core.config import apply_overrides, settings_from_dict, settings_to_dict
 from .core.errors import ConfigError, ImpressionError
 from .core.fileio import atomic_output
+from .worker import WorkerCancelled, WorkerError
 
 __all__ = ["CALIBRATION_COMMANDS", "FOLDER", "KINDS", "CalibrationApi", "PHOTO_MAX_BYTES"]
 
@@ -63,10 +66,6 @@ _APPLY_GROUPS = ("retraction", "switch_ahead")
 #: Upload limit of the photo route (``octoprint.server.http.bodysize``).
 PHOTO_MAX_BYTES = 30 * 1024 * 1024
 
-#: Photos are read at most this large (a phone photo is reduced; plenty for 10 mm squares).
-_PHOTO_MAX_PIXELS = 16_000_000
-
-_PREVIEW_PX = 480
 _STATE_FILE = "calibration.json"
 
 
@@ -74,16 +73,12 @@ def _json_error(code: int, message: str) -> Any:
     return flask.make_response(flask.jsonify({"error": message}), code)
 
 
-def _make(kind: str, settings: Any) -> Any:
-    from .core import calibration as cal
-
-    if kind == "swatches":
-        return cal.swatch_card(settings)
-    if kind == "gamut":
-        return cal.gamut_card(settings)
-    if kind == "retraction":
-        return cal.retraction_ladder(settings)
-    return cal.switch_ladder(settings, kind="single" if kind == "switch_single" else "blend")
+def worker_error_response(exc: Exception) -> Any:
+    """The answer to a worker job that did not finish (400 when the input was at fault)."""
+    if isinstance(exc, WorkerCancelled):
+        return _json_error(503, gettext("OctoPrint is shutting down."))
+    code = 500 if getattr(exc, "internal", True) else 400
+    return _json_error(code, str(exc))
 
 
 class CalibrationApi:
@@ -147,6 +142,8 @@ class CalibrationApi:
             return _json_error(400, str(exc))
         except ImpressionError as exc:
             return _json_error(400, str(exc))
+        except (WorkerError, WorkerCancelled) as exc:
+            return worker_error_response(exc)
 
     def _cmd_job(self, data: dict[str, Any]) -> Any:
         want_print = data.get("print") is True
@@ -170,15 +167,13 @@ class CalibrationApi:
         if job_file.get("path") == path and (printer.is_printing() or printer.is_paused()):
             return _json_error(409, gettext("This calibration file is being printed."))
 
-        from .core.calibration import save_calibration
         from .slicer import build_settings
 
         settings = build_settings(
             self._plugin.stored_settings(), None, self._plugin.current_printer_profile()
         )
-        job = _make(kind, settings)
-        stats = self._add_to_storage(job, path, save_calibration)
-        key = job.to_dict()
+        made = self._add_to_storage(kind, settings, path)
+        key = made["key"]
         state = self.load_state()
         entry = {
             "kind": kind,
@@ -201,8 +196,8 @@ class CalibrationApi:
                 "path": path,
                 "key": key,
                 "printing": printing,
-                "estimated_print_time_s": round(stats.estimated_print_time_s, 1),
-                "lines": stats.lines,
+                "estimated_print_time_s": made["estimated_print_time_s"],
+                "lines": made["lines"],
             }
         )
 
@@ -214,7 +209,8 @@ class CalibrationApi:
             return current_user.get_name()
         return None
 
-    def _add_to_storage(self, job: Any, path: str, save: Any) -> Any:
+    def _add_to_storage(self, kind: str, settings: Any, path: str) -> dict[str, Any]:
+        """Make the job's G-code in the worker and add it to local storage; the job's result."""
         from octoprint.filemanager import FileDestinations
         from octoprint.filemanager.util import DiskFileWrapper
 
@@ -222,14 +218,22 @@ class CalibrationApi:
         tmp_dir = tempfile.mkdtemp(prefix="impression-cal-")
         tmp = os.path.join(tmp_dir, os.path.basename(path))
         try:
-            stats = save(job, tmp, source_name=os.path.basename(path))
+            made = self._plugin.run_worker_job(
+                "calibration_make",
+                {
+                    "calibration": kind,
+                    "settings": settings_to_dict(settings),
+                    "source_name": os.path.basename(path),
+                    "output": tmp,
+                },
+            )
             fm.add_folder(FileDestinations.LOCAL, FOLDER, ignore_existing=True)
             fm.add_file(
                 FileDestinations.LOCAL,
                 path,
                 DiskFileWrapper(os.path.basename(path), tmp, move=True),
                 allow_overwrite=True,
-                analysis=stats.to_analysis(),
+                analysis=made["analysis"],
                 user=self._user(),
             )
         finally:
@@ -237,19 +241,15 @@ class CalibrationApi:
                 os.unlink(tmp)
             with contextlib.suppress(OSError):
                 os.rmdir(tmp_dir)
-        return stats
+        return made
 
     def _cmd_state(self, data: dict[str, Any]) -> Any:
         if not self._allowed(self._preview_permission()):
             return self._denied()
-        from .core.calibration import compare
-
         settings = self._current()
-        measured = {m.name: m.measured_color for m in settings.palette.mixes if m.measured_color}
-        dates = {m.name: m.measured_date for m in settings.palette.mixes}
-        rows = compare(settings.palette, measured)
-        for row in rows:
-            row["measured_date"] = dates.get(row["name"])
+        rows = self._plugin.run_worker_job(
+            "calibration_compare", {"settings": settings_to_dict(settings)}
+        )["measured"]
         state = self.load_state()
         return flask.jsonify({"jobs": state["jobs"], "card": state.get("card"), "measured": rows})
 
@@ -277,8 +277,6 @@ class CalibrationApi:
     def _cmd_measure(self, data: dict[str, Any]) -> Any:
         if not self._allowed(Permissions.SETTINGS):
             return self._denied()
-        from .core.calibration import apply_measurements, compare, refit_palette
-
         colors = data.get("colors")
         if not isinstance(colors, dict) or not colors:
             return _json_error(400, gettext("colors: expected a mapping of mix names to colours"))
@@ -293,16 +291,15 @@ class CalibrationApi:
                     400, gettext("%(name)s: expected hex, lab(…) text or [L, a, b]", name=name)
                 )
         settings = self._current()
-        rows = compare(settings.palette, colors)
-        palette = apply_measurements(settings.palette, colors)
-        body: dict[str, Any] = {"compare": rows}
-        if data.get("refit") is True:
-            refit = refit_palette(palette)
-            body["refit"] = refit.to_dict()
-            palette = refit.palette
-        stored = self._store(
-            {"palette": settings_to_dict(dataclasses.replace(settings, palette=palette))["palette"]}
+        body = self._plugin.run_worker_job(
+            "calibration_measure",
+            {
+                "settings": settings_to_dict(settings),
+                "colors": colors,
+                "refit": data.get("refit") is True,
+            },
         )
+        stored = self._store({"palette": body["palette"]})
         body["palette"] = settings_to_dict(stored)["palette"]
         return flask.jsonify(body)
 
@@ -332,70 +329,40 @@ class CalibrationApi:
         if not name or not path or not os.path.isfile(path):
             return _json_error(400, gettext("photo: no photo uploaded"))
         try:
-            return self._measure_photo(path, name, form)
+            return self._measure_photo(path, form)
         except ConfigError as exc:
             return _json_error(400, str(exc))
         except ImpressionError as exc:
             return _json_error(400, str(exc))
+        except (WorkerError, WorkerCancelled) as exc:
+            return worker_error_response(exc)
 
-    def _card_layout(self, settings: Any) -> tuple[Any, str]:
-        from .core.calibration import card_layout, layout_from_dict
-
+    def _card_layout(self) -> tuple[dict[str, Any] | None, str]:
+        """The layout of the last card made (None: the current settings' card) and its kind."""
         state = self.load_state()
         card = state.get("card")
         entry = state["jobs"].get(card) if card else None
         if entry:
-            return layout_from_dict(entry["key"]["summary"]["layout"]), card
-        return card_layout(settings), "swatches"
+            return entry["key"]["summary"]["layout"], card
+        return None, "swatches"
 
-    def _measure_photo(self, path: str, name: str, form: Any) -> Any:
-        import numpy as np
-
-        from .core import color
-        from .core.calibration import measure_photo
-        from .core.calibration.measure import parse_corners
-        from .core.image.io import load_image
-
+    def _measure_photo(self, path: str, form: Any) -> Any:
         settings = self._current()
-        layout, card = self._card_layout(settings)
-        corners = None
-        if (form.get("corners") or "").strip():
-            corners = parse_corners(form["corners"])
-        image = load_image(path, max_pixels=_PHOTO_MAX_PIXELS)
-        scale = image.rgb.shape[1] / image.source_size[0]
-        if corners is not None:
-            corners = corners * scale  # given in the photo's own pixels
+        layout, card = self._card_layout()
         # The white balance needs the colour of what the card lies on (paper, bed).
-        reference_color = (form.get("reference_color") or "#ffffff").strip()
+        reference_color: str | None = (form.get("reference_color") or "#ffffff").strip()
         if reference_color.lower() == "none":
             reference_color = None  # only its lightness: neutral grey
-        result = measure_photo(
-            image.rgb,
-            layout,
-            corners=corners,
-            reference=(form.get("reference") or "surround").strip(),
-            reference_color=reference_color,
+        body = self._plugin.run_worker_job(
+            "calibration_photo",
+            {
+                "settings": settings_to_dict(settings),
+                "photo": path,
+                "layout": layout,
+                "corners": form.get("corners") or "",
+                "reference": (form.get("reference") or "surround").strip(),
+                "reference_color": reference_color,
+            },
         )
-        body = result.to_dict()
-        body["corners_px"] = [[x / scale, y / scale] for x, y in body["corners_px"]]
-        body["photo_size"] = list(image.source_size)
         body["card"] = card
-        names = {m.name for m in settings.palette.mixes}
-        for square in body["squares"]:
-            square["in_palette"] = square["name"] in names
-            square["predicted_hex"] = color.lab_to_hex(np.array(square["expected_lab"]))
-        body["preview"] = _data_url(result.rectified)
         return flask.jsonify(body)
-
-
-def _data_url(rgb: Any) -> str:
-    """A small PNG of the rectified card as a ``data:`` URL."""
-    import io
-
-    from PIL import Image
-
-    img = Image.fromarray(rgb)
-    img.thumbnail((_PREVIEW_PX, _PREVIEW_PX))
-    buf = io.BytesIO()
-    img.save(buf, format="PNG")
-    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")

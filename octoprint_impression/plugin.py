@@ -20,6 +20,11 @@ from .core.errors import ConfigError
 from .previews import PreviewJob, PreviewManager
 from .slicer import EXTENSION_TREE, ImpressionSlicer, slicer_properties
 
+from .worker import WarmWorker, WorkerJob
+
+#: A quick job (swatches, calibration) waits this long for the warm worker while it
+#: serves a preview, then starts a child of its own rather than wait for the preview.
+QUICK_JOB_WARM_WAIT_S = 0.5
 __all__ = ["ImpressionPlugin", "plugin_hooks"]
 
 
@@ -37,7 +42,10 @@ class ImpressionPlugin(
 ):
     def initialize(self) -> None:
         self.slicer = ImpressionSlicer(self.stored_settings, self._logger)
-        self.previews = PreviewManager(self._preview_done, self._logger)
+        # One warm worker process for the interactive jobs (previews, swatches,
+        # calibration): OctoPrint's own process never loads the numeric stack.
+        self.warm_worker = WarmWorker(self._release_after_s())
+        self.previews = PreviewManager(self._preview_done, self._logger, warm=self.warm_worker)
         self.slicing_events = SlicingEvents()
         self.api = ImpressionApi(self)
         self.calibration = CalibrationApi(self)
@@ -50,6 +58,19 @@ class ImpressionPlugin(
 
     def current_printer_profile(self) -> dict[str, Any]:
         return self._printer_profile_manager.get_current_or_default()
+    def _release_after_s(self) -> float:
+        return float(
+            plugin_settings.plugin_values(self.stored_settings())["worker"]["release_after_s"]
+        )
+
+    def run_worker_job(self, kind: str, request: dict[str, Any]) -> dict[str, Any]:
+        """Run a short job of :mod:`.jobs` in the warm worker and wait for its result.
+
+        Raises :class:`~.worker.WorkerError` (``internal`` False: the input's fault).
+        """
+        job = WorkerJob(kind, request, warm=self.warm_worker, warm_wait_s=QUICK_JOB_WARM_WAIT_S)
+        return job.run()
+
 
     def cancel_slicing_of(self, gcode_path: str) -> bool:
         """Cancel the slicing job writing ``gcode_path`` (a local storage path)."""
@@ -70,7 +91,9 @@ class ImpressionPlugin(
 
     ##~~ StartupPlugin / ShutdownPlugin
 
-    def on_after_startup(self) -> None:
+    def on_startup(self, host: str, port: int) -> None:
+        # Before OctoPrint serves its first request: a client that sees the API
+        # answer finds the default profile (and the slice button) already there.
         try:
             self.slicer.ensure_default_profile(self._slicing_manager)
         except Exception:
@@ -114,7 +137,14 @@ class ImpressionPlugin(
             self._logger.warning("Not saving invalid settings: %s", exc)
             return {}
         # Store the canonical tree (floats as floats, every mix field present).
-        return octoprint.plugin.SettingsPlugin.on_settings_save(self, settings_to_dict(settings))
+        own = plugin_settings.plugin_values(plugin_settings._merge(self.stored_settings(), data))
+        saved = octoprint.plugin.SettingsPlugin.on_settings_save(
+            self, {**settings_to_dict(settings), **own}
+        )
+        warm = getattr(self, "warm_worker", None)  # None before initialize()
+        if warm is not None:
+            warm.release_after_s = self._release_after_s()
+        return saved
 
     ##~~ SlicerPlugin
 

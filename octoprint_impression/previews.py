@@ -121,6 +121,9 @@ class PreviewManager:
         The plugin logger.
     time_limit_s
         Longest run of one preview (:data:`PREVIEW_TIME_LIMIT_S`).
+    warm
+        The warm worker previews run in (the plugin shares one between previews,
+        the settings swatches and calibration); by default one of its own.
     """
 
     def __init__(
@@ -128,6 +131,7 @@ class PreviewManager:
         on_done: Callable[[PreviewJob], None],
         logger: logging.Logger,
         time_limit_s: float = PREVIEW_TIME_LIMIT_S,
+        warm: WarmWorker | None = None,
     ) -> None:
         self._on_done = on_done
         self.time_limit_s = time_limit_s
@@ -137,7 +141,7 @@ class PreviewManager:
         self._lock = threading.Lock()
         self._slots = threading.BoundedSemaphore(_MAX_CONCURRENT)
         # Previews come in bursts (a slider moved); keep their child warm.
-        self.warm = WarmWorker()
+        self.warm = warm if warm is not None else WarmWorker()
 
     def submit(
         self,

@@ -1,7 +1,10 @@
 """Plugin settings: defaults, validation on save, migration of older layouts.
 
 ``settings.plugins.impression`` is the nested tree of
-:func:`~octoprint_impression.core.config.settings_to_dict` (``Settings()``).
+:func:`~octoprint_impression.core.config.settings_to_dict` (``Settings()``),
+plus the plugin's own group ``worker`` (:data:`PLUGIN_DEFAULTS`: how the
+plugin runs its jobs, nothing a G-code depends on, so not part of the core's
+settings, the slicing profiles or the CLI).
 Every write is checked by :func:`~octoprint_impression.core.config.settings_from_dict`
 before anything is stored: OctoPrint's ``POST /api/settings`` swallows
 exceptions raised by ``on_settings_save`` (it logs them and answers 200), so
@@ -21,10 +24,12 @@ from .core.config import Settings, settings_from_dict, settings_to_dict
 from .core.errors import ConfigError
 
 __all__ = [
+    "PLUGIN_DEFAULTS",
     "RESTRICTED_PATHS",
     "VERSION",
     "defaults",
     "effective_tree",
+    "plugin_values",
     "migrate",
     "refuse_invalid_settings",
     "repair",
@@ -50,12 +55,59 @@ RESTRICTED_PATHS = [
     ["machine", ("end_gcode", "")],
 ]
 
+#: The plugin's own settings (not the pipeline's), with their ranges.
+#:
+#: ``worker.release_after_s``: seconds the warm worker process (previews, the
+#: settings swatches, calibration) waits for its next job before it exits and
+#: hands its memory back; 0 ends it after every job.
+PLUGIN_DEFAULTS: dict[str, dict[str, Any]] = {"worker": {"release_after_s": 300}}
+_PLUGIN_RANGES: dict[str, dict[str, tuple[float, float]]] = {
+    "worker": {"release_after_s": (0, 86_400)}
+}
+
 _logger = logging.getLogger("octoprint.plugins.impression.settings")
 
 
 def defaults() -> dict[str, Any]:
-    """The default settings tree."""
-    return settings_to_dict(Settings())
+    """The default settings tree (the core's settings and the plugin's own group)."""
+    return {**settings_to_dict(Settings()), **copy.deepcopy(PLUGIN_DEFAULTS)}
+
+
+def _plugin_part(tree: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in tree.items() if k in PLUGIN_DEFAULTS}
+
+
+def _check_plugin_part(part: dict[str, Any]) -> None:
+    """Refuse what the plugin's own group cannot hold (ConfigError naming the field)."""
+    for group, values in part.items():
+        if not isinstance(values, dict):
+            raise ConfigError(group, "must be a mapping")
+        for name, value in values.items():
+            where = f"{group}.{name}"
+            if name not in _PLUGIN_RANGES[group]:
+                raise ConfigError(where, "unknown setting")
+            lo, hi = _PLUGIN_RANGES[group][name]
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+            if not ok or value != value:
+                raise ConfigError(where, f"must be a number, got {value!r}")
+            if not lo <= value <= hi:
+                raise ConfigError(where, f"must be within {lo:g}..{hi:g}, got {value:g}")
+
+
+def plugin_values(stored: dict[str, Any] | None) -> dict[str, Any]:
+    """The plugin's own group as in effect: the stored values over :data:`PLUGIN_DEFAULTS`.
+
+    A stored value the plugin cannot use falls back to its default.
+    """
+    out = copy.deepcopy(PLUGIN_DEFAULTS)
+    for group, values in _plugin_part(stored or {}).items():
+        for name, value in (values if isinstance(values, dict) else {}).items():
+            try:
+                _check_plugin_part({group: {name: value}})
+            except ConfigError:
+                continue
+            out[group][name] = value
+    return out
 
 
 def _merge(base: dict[str, Any], update: dict[str, Any]) -> dict[str, Any]:
@@ -73,9 +125,17 @@ def _strip_version(tree: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in tree.items() if k != CONFIG_VERSION_KEY}
 
 
+def _core_part(tree: dict[str, Any]) -> dict[str, Any]:
+    """The tree without the version key and the plugin's own group: the core's settings."""
+    return {k: v for k, v in _strip_version(tree).items() if k not in PLUGIN_DEFAULTS}
+
+
 def effective_tree(stored: dict[str, Any] | None) -> dict[str, Any]:
-    """Defaults overlaid with the stored (partial) tree, without the version key."""
-    return _merge(defaults(), _strip_version(stored or {}))
+    """The core's settings: its defaults overlaid with the stored (partial) tree.
+
+    Neither the version key nor the plugin's own group (:func:`plugin_values`) is in it.
+    """
+    return _merge(settings_to_dict(Settings()), _core_part(stored or {}))
 
 
 def validate_update(stored: dict[str, Any] | None, update: Any) -> Settings:
@@ -95,7 +155,8 @@ def validate_update(stored: dict[str, Any] | None, update: Any) -> Settings:
     """
     if not isinstance(update, dict):
         raise ConfigError("plugins.impression", "must be a mapping")
-    return settings_from_dict(_merge(effective_tree(stored), _strip_version(update)))
+    _check_plugin_part(_plugin_part(update))
+    return settings_from_dict(_merge(effective_tree(stored), _core_part(update)))
 
 
 # --------------------------------------------------------------------------- migration
@@ -152,19 +213,33 @@ def repair(stored: dict[str, Any] | None) -> tuple[dict[str, Any], list[str]]:
         The repaired partial tree (version key removed) and one line per
         field that was dropped, for the log.
     """
-    tree = copy.deepcopy(_strip_version(stored or {}))
+    stored = stored or {}
     problems: list[str] = []
+    # The plugin's own group: each value it cannot use falls back to its default.
+    own: dict[str, dict[str, Any]] = {}
+    for group, values in _plugin_part(stored).items():
+        if not isinstance(values, dict):
+            problems.append(f"{group}: must be a mapping (the defaults apply)")
+            continue
+        for name, value in values.items():
+            try:
+                _check_plugin_part({group: {name: value}})
+            except ConfigError as exc:
+                problems.append(f"{exc} (the default applies)")
+                continue
+            own.setdefault(group, {})[name] = value
+    tree = copy.deepcopy(_core_part(stored))
     for _ in range(200):
         try:
             settings_from_dict(effective_tree(tree))
-            return tree, problems
+            return {**tree, **own}, problems
         except ConfigError as exc:
             problems.append(str(exc))
             if not _delete(tree, exc.field):
                 # Cross-field trouble we cannot pin on one stored value.
                 break
     problems.append("settings reset to defaults")
-    return {}, problems
+    return dict(own), problems
 
 
 def _keep_own_mixes(tree: dict[str, Any]) -> list[str]:

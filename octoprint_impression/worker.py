@@ -1,8 +1,11 @@
-"""Run the pipeline in a low-priority child process.
+"""The child-process protocol: jobs run in a low-priority worker process.
 
 OctoPrint slices in a thread of its own process; CPU-bound Python there
-holds the GIL and can starve the serial link of a running print.  So every
-heavy job (slicing, previews) runs in ``python -m octoprint_impression.worker``:
+holds the GIL and can starve the serial link of a running print, and the
+numeric stack (numpy, scikit-image, OpenCV, colour-science) would stay in
+its memory for good.  So every job that needs it (slicing, previews, the
+settings swatches, calibration) runs in ``python -m octoprint_impression.worker``;
+what each job does is in :mod:`.jobs`, this module only carries them:
 
 - the parent writes one JSON request line to the child's stdin; the child
   answers with JSON lines on a private copy of stdout: ``{"progress": f}``
@@ -15,15 +18,21 @@ heavy job (slicing, previews) runs in ``python -m octoprint_impression.worker``:
   closed stdin (the parent died) cancels too, so no child outlives OctoPrint;
 - the child writes its output into a private work directory that the parent
   removes whatever happens, so no temporary file is left behind;
-- errors the core raises on purpose come back as their message text; anything
-  else as a short message, with the child's traceback in the parent's log.
+- errors the core raises on purpose come back as their message text
+  (:attr:`WorkerError.internal` False); anything else as a short message, with
+  the child's traceback in the parent's log;
+- every message is plain JSON (:func:`~.core.jsonsafe.json_safe`, NaN and inf
+  as ``null``), so nothing that crosses the pipe can break a browser's
+  ``JSON.parse`` later;
+- a :class:`WarmWorker` keeps one child between jobs and lets it go after a
+  quiet period, handing its memory back to the Raspberry Pi.
 
-This module must not import OctoPrint: the child only loads the core.
+This module must not import OctoPrint or the numeric stack: the parent side
+runs inside OctoPrint's process.
 """
 
 from __future__ import annotations
 
-import base64
 import contextlib
 import json
 import logging
@@ -38,7 +47,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["WorkerCancelled", "WorkerError", "WorkerJob", "run_job"]
+__all__ = ["WarmWorker", "WorkerCancelled", "WorkerError", "WorkerJob"]
 
 _logger = logging.getLogger("octoprint.plugins.impression.worker")
 
@@ -53,7 +62,15 @@ _PROGRESS_INTERVAL_S = 0.2
 
 
 class WorkerError(Exception):
-    """The job failed; ``str()`` is the message for the user."""
+    """The job failed; ``str()`` is the message for the user.
+
+    ``internal`` is False when the input was at fault (the message says what to
+    correct), True for anything else (a bug, the child dying, memory).
+    """
+
+    def __init__(self, message: str, internal: bool = True) -> None:
+        super().__init__(message)
+        self.internal = internal
 
 
 class WorkerCancelled(Exception):
@@ -114,26 +131,37 @@ def _kill(proc: subprocess.Popen[bytes]) -> None:
             proc.kill()
 
 
+#: Seconds a warm child waits for its next job before it exits (the plugin's
+#: ``worker.release_after_s`` setting overrides it).
+DEFAULT_RELEASE_AFTER_S = 300.0
+
+
 class WarmWorker:
     """One child process kept alive between jobs, so previews skip its start-up.
 
     Importing the numeric stack takes seconds on a Raspberry Pi; a preview
-    should not pay that every time a slider moves.  The child exits after
-    ``idle_s`` without a job (its stdin is closed), and is started again on
-    demand.  One job at a time.
+    should not pay that every time a slider moves.  After ``release_after_s``
+    without a job the child is released (its stdin is closed and it exits,
+    handing its memory back); the next job starts a new one.  ``0`` releases
+    it after every job.  One job at a time.
     """
 
-    def __init__(self, idle_s: float = 600.0) -> None:
-        self.idle_s = idle_s
+    def __init__(self, release_after_s: float = DEFAULT_RELEASE_AFTER_S) -> None:
+        self.release_after_s = float(release_after_s)
         self._lock = threading.Lock()
         self._proc: subprocess.Popen[bytes] | None = None
         self._stderr: _StderrTail | None = None
         self._idle_timer: threading.Timer | None = None
 
-    def acquire(self) -> tuple[subprocess.Popen[bytes], _StderrTail]:
-        self._lock.acquire()
+    def acquire(
+        self, timeout_s: float | None = None
+    ) -> tuple[subprocess.Popen[bytes], _StderrTail] | None:
+        """The child for one job (started if needed); None if busy beyond ``timeout_s``."""
+        if not self._lock.acquire(timeout=-1 if timeout_s is None else timeout_s):
+            return None
         if self._idle_timer is not None:
             self._idle_timer.cancel()
+            self._idle_timer = None
         if self._proc is None or self._proc.poll() is not None:
             self._proc = _spawn()
             self._stderr = _StderrTail(self._proc)
@@ -146,15 +174,32 @@ class WarmWorker:
                 _kill(self._proc)
                 self._proc = None
             if self._proc is not None:
-                self._idle_timer = threading.Timer(self.idle_s, self.close)
-                self._idle_timer.daemon = True
-                self._idle_timer.start()
+                if self.release_after_s <= 0:
+                    self._end_child()
+                else:
+                    self._idle_timer = threading.Timer(self.release_after_s, self._release_idle)
+                    self._idle_timer.daemon = True
+                    self._idle_timer.start()
         finally:
             self._lock.release()
 
-    def close(self) -> None:
-        """End the child (it finishes nothing half-way: it is idle or cancelled)."""
-        proc = self._proc
+    def _release_idle(self) -> None:
+        # A job that got the child meanwhile restarts the timer when it is done.
+        if not self._lock.acquire(blocking=False):
+            return
+        try:
+            if self._proc is not None:
+                _logger.info(
+                    "Releasing the idle worker %s after %g s without a job",
+                    self._proc.pid,
+                    self.release_after_s,
+                )
+                self._end_child()
+        finally:
+            self._lock.release()
+
+    def _end_child(self) -> None:
+        proc, self._proc = self._proc, None
         if proc is None:
             return
         with contextlib.suppress(OSError):
@@ -164,6 +209,12 @@ class WarmWorker:
             proc.wait(CANCEL_GRACE_S)
         except subprocess.TimeoutExpired:
             _kill(proc)
+
+    def close(self) -> None:
+        """End the child at shutdown (it finishes nothing half-way: it is idle or cancelled)."""
+        if self._idle_timer is not None:
+            self._idle_timer.cancel()
+        self._end_child()
 
     @property
     def pid(self) -> int | None:
@@ -177,14 +228,19 @@ class WorkerJob:
     Parameters
     ----------
     kind
-        ``"slice"`` or ``"preview"``.
+        A key of :data:`.jobs.JOBS` (``"slice"``, ``"preview"``, ``"colors"``, …).
     request
-        JSON-serialisable arguments of the job (see :func:`_child_run`).
+        JSON-serialisable arguments of the job (see :mod:`.jobs`).
         With ``"output"``, the G-code the child writes is moved there once complete.
     on_progress
         Called in the waiting thread with the fraction 0..1.
     warm
         Run in this warm child instead of a fresh one.
+    warm_wait_s
+        How long to wait for the warm child while it serves another job; after
+        that the job starts a child of its own.  None waits as long as it takes
+        (a preview queues behind the previous one); a short quick job (the
+        settings swatches) should not wait for a minute-long preview.
     """
 
     def __init__(
@@ -193,11 +249,14 @@ class WorkerJob:
         request: dict[str, Any],
         on_progress: Callable[[float], None] | None = None,
         warm: WarmWorker | None = None,
+        warm_wait_s: float | None = None,
     ) -> None:
         self.kind = kind
         self.request = dict(request)
         self.on_progress = on_progress
         self.warm = warm
+        self.warm_wait_s = warm_wait_s
+        self._in_warm = False  # this run's child is the warm worker's
         self.workdir: str | None = None
         self._proc: subprocess.Popen[bytes] | None = None
         self._lock = threading.Lock()
@@ -236,7 +295,7 @@ class WorkerJob:
 
     def _kill_if_busy(self, proc: subprocess.Popen[bytes]) -> None:
         # A warm child that answered the cancel is idle again: leave it.
-        if self.warm is None or self._proc is proc:
+        if not self._in_warm or self._proc is proc:
             _kill(proc)
 
     # -- running (the waiting thread)
@@ -274,7 +333,9 @@ class WorkerJob:
         Only for ``benchmarks/bench_serial.py``'s comparison (see :data:`IN_PROCESS_ENV`).
         """
         from .core.errors import Cancelled, ImpressionError
+        from .core.jsonsafe import json_safe
         from .core.progress import Progress
+        from .jobs import JOBS
 
         request = dict(self.request, kind=self.kind, workdir=self.workdir)
         progress = Progress(
@@ -282,17 +343,21 @@ class WorkerJob:
             is_cancelled=lambda: self._cancelled,
         )
         try:
-            return _jsonable(_child_run(request, progress))
+            return json_safe(JOBS[self.kind](request, progress))
         except Cancelled:
             raise WorkerCancelled() from None
         except ImpressionError as exc:
-            raise WorkerError(str(exc)) from None
+            raise WorkerError(str(exc), internal=False) from None
 
     def _run(self) -> dict[str, Any]:
         request = dict(self.request, kind=self.kind, workdir=self.workdir)
-        request["keep_alive"] = self.warm is not None
+        warm_child = None
         if self.warm is not None:
-            proc, stderr = self.warm.acquire()
+            warm_child = self.warm.acquire(self.warm_wait_s)
+        self._in_warm = warm_child is not None
+        request["keep_alive"] = self._in_warm
+        if warm_child is not None:
+            proc, stderr = warm_child
         else:
             proc = _spawn(cwd=self.workdir)
             stderr = _StderrTail(proc)
@@ -307,7 +372,8 @@ class WorkerJob:
         finally:
             with self._lock:
                 self._proc = None
-            if self.warm is not None:
+            if self._in_warm:
+                assert self.warm is not None
                 self.warm.release(healthy=outcome is not None)
             else:
                 with contextlib.suppress(OSError):
@@ -324,7 +390,7 @@ class WorkerJob:
         if "error" in outcome:
             if outcome.get("traceback"):
                 _logger.error("Worker failed:\n%s", outcome["traceback"])
-            raise WorkerError(str(outcome["error"]))
+            raise WorkerError(str(outcome["error"]), internal=not outcome.get("input"))
         return outcome.get("result") or {}
 
     def _exchange(
@@ -351,15 +417,6 @@ class WorkerJob:
                 self.on_progress(float(msg["progress"]))
 
 
-def run_job(
-    kind: str,
-    request: dict[str, Any],
-    on_progress: Callable[[float], None] | None = None,
-) -> dict[str, Any]:
-    """Run one job to its end in a fresh child (see :class:`WorkerJob`)."""
-    return WorkerJob(kind, request, on_progress).run()
-
-
 # =========================================================================== child side
 
 
@@ -368,143 +425,12 @@ def _child_lower_priority() -> None:
         os.nice(10)
 
 
-def _child_run(request: dict[str, Any], progress: Any) -> dict[str, Any]:
-    """Do the work of one request in the child; returns the JSON result."""
-    from .core.config import settings_from_dict
-
-    settings = settings_from_dict(request["settings"])
-    kind = request["kind"]
-    if kind == "slice":
-        from .core.pipeline import convert
-
-        out = os.path.join(request["workdir"], "out.gcode")
-        result = convert(
-            request["image"],
-            settings,
-            out,
-            progress=progress,
-            source_name=request.get("source_name"),
-        )
-        return {
-            "gcode": out,
-            "analysis": _jsonable(result.analysis),
-            "stats": _jsonable(getattr(result, "stats", {}) or {}),
-        }
-    if kind == "preview":
-        from .core.pipeline import preview
-
-        result = preview(
-            request["image"],
-            settings,
-            progress=progress,
-            source_name=request.get("source_name"),
-            predict=True,
-        )
-        return preview_payload(result, settings)
-    raise ValueError(f"unknown job kind {kind!r}")
-
-
-#: A purge tower flushes about this much per colour switch (mm³); our
-#: paintings switch in place, so this is what each switch saves.
-PURGE_VOLUME_PER_SWITCH_MM3 = 90.0
-
-
-def _jsonable(value: Any) -> Any:
-    """Plain JSON types from numpy scalars, tuples and dataclasses."""
-    import dataclasses
-
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if hasattr(value, "tolist"):
-        return value.tolist()
-    if isinstance(value, float) and value != value:  # NaN is not JSON
-        return None
-    return value
-
-
-def preview_payload(result: Any, settings: Any) -> dict[str, Any]:
-    """The preview result of the API contract, built from a ``PreviewResult``."""
-    from .core.colorplan import plan_to_png
-    from .core.preview import toolpath_to_preview
-
-    plan = result.plan
-    toolpath = result.toolpath
-    png = plan_to_png(plan)
-    gcode = getattr(result, "gcode", None) or getattr(result, "gcode_stats", None)
-    stats = _preview_stats(plan, toolpath, gcode, settings)
-    payload = {
-        "plan_png": _data_url(png),
-        "toolpath": _jsonable(toolpath_to_preview(toolpath)),
-        "stats": stats,
-    }
-    if getattr(result, "predicted", None) is not None:
-        payload["predicted"] = predicted_payload(result.predicted)
-    return payload
-
-
-def _data_url(png: bytes) -> str:
-    return "data:image/png;base64," + base64.b64encode(png).decode("ascii")
-
-
-def predicted_payload(ev: Any) -> dict[str, Any]:
-    """The predicted print of a preview: top layer, ΔE00 heat map and their figures.
-
-    The pictures are the simulator's renders of the G-code (mixing-chamber lag
-    included) at its render resolution, bed-up like the colour plan.
-    """
-    from .core.simulate.pictures import HEATMAP_MAX_DE, heatmap_rgba, png_bytes, render_rgba
-
-    top = ev.figures.get("top", {})
-    return _jsonable(
-        {
-            "top_png": _data_url(png_bytes(render_rgba(ev.sim.renders["top"]))),
-            "heatmap_png": _data_url(png_bytes(heatmap_rgba(ev.maps["delta_e_top"]))),
-            "heatmap_max_delta_e": HEATMAP_MAX_DE,
-            "delta_e_mean": (top.get("delta_e") or {}).get("mean"),
-            "delta_e_p95": (top.get("delta_e") or {}).get("p95"),
-            "coverage": top.get("coverage"),
-            "wrong_color_mm2": ev.figures.get("wrong_color_mm2"),
-            "chamber_mm3": ev.figures.get("chamber_mm3"),
-        }
-    )
-
-
-def _preview_stats(plan: Any, toolpath: Any, gcode: Any, settings: Any) -> dict[str, Any]:
-    switches = int(gcode.switches)
-    points = sum(
-        path.n_points
-        for layer in toolpath.layers
-        for section in layer.sections
-        for path in section.paths
-    )
-    return _jsonable(
-        {
-            "mix_order": [plan.mixes[i].name for i in plan.order],
-            "switches": switches,
-            "points_extruded": int(points),
-            "points_excluded": int(len(toolpath.excluded_mm)),
-            "breaks": int((toolpath.stats or {}).get("breaks", 0)),
-            "travel_mm": float(gcode.travel_length_mm),
-            "extrude_mm": float(gcode.extrude_length_mm),
-            "estimated_time_s": float(gcode.estimated_print_time_s),
-            "filament_mm": {u.name: float(u.length_mm) for u in gcode.inlets},
-            "purge_volume_per_switch_mm3": PURGE_VOLUME_PER_SWITCH_MM3,
-            "purge_waste_avoided_mm3": switches * PURGE_VOLUME_PER_SWITCH_MM3,
-            "grid": list(plan.grid),
-            "width_mm": float(plan.width_mm),
-            "height_mm": float(plan.height_mm),
-        }
-    )
-
-
 def _child_serve(request: dict[str, Any], cancelled: threading.Event, send: Any) -> dict[str, Any]:
     """Run one request; the outcome message (result, error or cancelled)."""
     from .core.errors import Cancelled, ImpressionError
+    from .core.jsonsafe import json_safe
     from .core.progress import Progress
+    from .jobs import JOBS
 
     last = {"t": 0.0, "pct": -1}
 
@@ -517,11 +443,16 @@ def _child_serve(request: dict[str, Any], cancelled: threading.Event, send: Any)
 
     progress = Progress(on_progress=on_progress, is_cancelled=cancelled.is_set)
     try:
-        result = _child_run(request, progress)
+        job = JOBS.get(request.get("kind"))
+        if job is None:
+            raise ValueError(f"unknown job kind {request.get('kind')!r}")
+        result = json_safe(job(request, progress))
     except Cancelled:
         return {"cancelled": True}
     except ImpressionError as exc:
-        return {"cancelled": True} if cancelled.is_set() else {"error": str(exc)}
+        if cancelled.is_set():
+            return {"cancelled": True}
+        return {"error": str(exc), "input": True}
     except MemoryError:
         return {"error": "not enough memory for this image at this size"}
     except Exception as exc:
@@ -574,8 +505,10 @@ def _child_main() -> int:
     write_lock = threading.Lock()
 
     def send(msg: dict[str, Any]) -> None:
+        # allow_nan=False: json_safe removed every NaN; one left would be a bug to hear of.
+        line = json.dumps(msg, allow_nan=False) + "\n"
         with write_lock:
-            proto.write(json.dumps(msg) + "\n")
+            proto.write(line)
             proto.flush()
 
     while True:
@@ -592,7 +525,10 @@ def _child_main() -> int:
         # Not busy any more once the outcome is on its way: the parent takes over.
         current["workdir"] = None
         try:
-            send(outcome)
+            try:
+                send(outcome)
+            except (TypeError, ValueError) as exc:  # not JSON: a job's bug, said as such
+                send({"error": f"internal error (result is not JSON: {exc})"})
         except OSError:
             current["workdir"] = request.get("workdir")
             orphaned()

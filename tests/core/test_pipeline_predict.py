@@ -12,8 +12,8 @@ from octoprint_impression.core.config import settings_from_dict
 from octoprint_impression.core.image.io import LoadedImage
 from octoprint_impression.core.palette import palette_colors
 from octoprint_impression.core.pipeline import convert, preview
+from octoprint_impression.core.preview_payload import preview_payload
 from octoprint_impression.core.simulate.evaluate import evaluate
-from octoprint_impression.worker import preview_payload
 
 
 def _six_squares(settings) -> LoadedImage:
@@ -50,7 +50,7 @@ def test_preview_without_predict_has_no_simulation() -> None:
 
 def test_preview_payload_carries_the_predicted_pictures() -> None:
     settings = settings_from_dict({"placement": {"width_mm": 30}})
-    payload = preview_payload(preview(_six_squares(settings), settings, predict=True), settings)
+    payload = preview_payload(preview(_six_squares(settings), settings, predict=True))
     predicted = payload["predicted"]
     for key in ("top_png", "heatmap_png"):
         png = base64.b64decode(predicted[key].split(",", 1)[1])

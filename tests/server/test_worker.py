@@ -115,7 +115,7 @@ def test_cancel_stops_the_child_and_removes_its_files(tmp_path: Path) -> None:
 
 
 def test_warm_worker_is_reused_and_survives_a_cancel(photo_png: Path) -> None:
-    warm = WarmWorker(idle_s=30)
+    warm = WarmWorker(release_after_s=30)
     try:
         request = {"image": str(photo_png), "settings": _settings(width_mm=15)}
         t0 = time.monotonic()

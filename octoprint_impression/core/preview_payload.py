@@ -1,0 +1,102 @@
+"""The preview answer of the plugin API, shaped from a :class:`~.pipeline.PreviewResult`.
+
+:mod:`.preview` turns the Toolpath into drawable JSON; this module puts that
+beside the colour plan's picture, the job's figures and the predicted print,
+as the settings and preview tabs read them (``POST /api/plugin/impression``
+``preview``).  Everything returned is plain JSON (:func:`~.jsonsafe.json_safe`).
+"""
+
+from __future__ import annotations
+
+import base64
+from typing import Any
+
+from .jsonsafe import json_safe
+
+__all__ = ["PURGE_VOLUME_PER_SWITCH_MM3", "predicted_payload", "preview_payload"]
+
+#: A purge tower flushes about this much per colour switch (mm³); our
+#: paintings switch in place, so this is what each switch saves.
+PURGE_VOLUME_PER_SWITCH_MM3 = 90.0
+
+
+def data_url(png: bytes) -> str:
+    """A PNG as a ``data:`` URL (the browser shows it without a second request)."""
+    return "data:image/png;base64," + base64.b64encode(png).decode("ascii")
+
+
+def preview_payload(result: Any) -> dict[str, Any]:
+    """The preview result of the API contract.
+
+    Parameters
+    ----------
+    result
+        A :class:`~.pipeline.PreviewResult`.
+
+    Returns
+    -------
+    dict
+        ``plan_png`` (data URL), ``toolpath`` (:func:`~.preview.toolpath_to_preview`),
+        ``stats`` (the job's figures) and, for a predicting preview, ``predicted``
+        (:func:`predicted_payload`).
+    """
+    from .colorplan import plan_to_png
+    from .preview import toolpath_to_preview
+
+    payload = {
+        "plan_png": data_url(plan_to_png(result.plan)),
+        "toolpath": toolpath_to_preview(result.toolpath),
+        "stats": _preview_stats(result.plan, result.toolpath, result.gcode),
+    }
+    if result.predicted is not None:
+        payload["predicted"] = predicted_payload(result.predicted)
+    return json_safe(payload)
+
+
+def predicted_payload(ev: Any) -> dict[str, Any]:
+    """The predicted print of a preview: top layer, ΔE00 heat map and their figures.
+
+    The pictures are the simulator's renders of the G-code (mixing-chamber lag
+    included) at its render resolution, bed-up like the colour plan.
+    """
+    from .simulate.pictures import HEATMAP_MAX_DE, heatmap_rgba, png_bytes, render_rgba
+
+    top = ev.figures.get("top", {})
+    return json_safe(
+        {
+            "top_png": data_url(png_bytes(render_rgba(ev.sim.renders["top"]))),
+            "heatmap_png": data_url(png_bytes(heatmap_rgba(ev.maps["delta_e_top"]))),
+            "heatmap_max_delta_e": HEATMAP_MAX_DE,
+            "delta_e_mean": (top.get("delta_e") or {}).get("mean"),
+            "delta_e_p95": (top.get("delta_e") or {}).get("p95"),
+            "coverage": top.get("coverage"),
+            "wrong_color_mm2": ev.figures.get("wrong_color_mm2"),
+            "chamber_mm3": ev.figures.get("chamber_mm3"),
+        }
+    )
+
+
+def _preview_stats(plan: Any, toolpath: Any, gcode: Any) -> dict[str, Any]:
+    switches = int(gcode.switches)
+    points = sum(
+        path.n_points
+        for layer in toolpath.layers
+        for section in layer.sections
+        for path in section.paths
+    )
+    return {
+        "mix_order": [plan.mixes[i].name for i in plan.order],
+        "switches": switches,
+        "points_extruded": int(points),
+        "points_excluded": int(len(toolpath.excluded_mm)),
+        "breaks": int((toolpath.stats or {}).get("breaks", 0)),
+        "travel_mm": float(gcode.travel_length_mm),
+        "extrude_mm": float(gcode.extrude_length_mm),
+        "estimated_time_s": float(gcode.estimated_print_time_s),
+        "filament_mm": {u.name: float(u.length_mm) for u in gcode.inlets},
+        "purge_volume_per_switch_mm3": PURGE_VOLUME_PER_SWITCH_MM3,
+        "purge_waste_avoided_mm3": switches * PURGE_VOLUME_PER_SWITCH_MM3,
+        "grid": list(plan.grid),
+        "width_mm": float(plan.width_mm),
+        "height_mm": float(plan.height_mm),
+    }

@@ -1,0 +1,228 @@
+"""The jobs the worker process runs: a JSON request in, a JSON result out.
+
+Everything that needs the numeric stack (numpy, scikit-image, OpenCV,
+colour-science) runs here, in the worker's child process
+(:mod:`.worker`), so OctoPrint's own process never imports it: a
+Raspberry Pi keeps that memory for the printer's serial link and the web
+UI, and gets it back whenever the warm worker is released.
+
+Each job is ``job(request, progress) -> dict``.  ``request`` holds the
+validated settings tree (``"settings"``) and the job's own arguments;
+``progress`` is a :class:`~.core.progress.Progress`.  A job raises
+:class:`~.core.errors.ImpressionError` for input the user can correct; the
+worker sends back its message.
+
+This module must not import OctoPrint, Flask or the plugin shell: the child
+loads only this and the core.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from typing import Any
+
+from .core.config import parse_color, settings_from_dict, settings_to_dict
+from .core.errors import ConfigError
+
+__all__ = ["JOBS"]
+
+#: Photos are read at most this large (a phone photo is reduced; plenty for 10 mm squares).
+PHOTO_MAX_PIXELS = 16_000_000
+#: Longest side of the rectified card picture sent back with a photo measurement.
+_PHOTO_PREVIEW_PX = 480
+
+
+def _settings(request: dict[str, Any]) -> Any:
+    return settings_from_dict(request["settings"])
+
+
+# --------------------------------------------------------------------------- painting
+
+
+def slice_job(request: dict[str, Any], progress: Any) -> dict[str, Any]:
+    """The G-code of an image, written into the job's work directory."""
+    from .core.pipeline import convert
+
+    out = os.path.join(request["workdir"], "out.gcode")
+    result = convert(
+        request["image"],
+        _settings(request),
+        out,
+        progress=progress,
+        source_name=request.get("source_name"),
+    )
+    return {"gcode": out, "analysis": result.analysis, "stats": result.stats}
+
+
+def preview_job(request: dict[str, Any], progress: Any) -> dict[str, Any]:
+    """The preview of an image with its predicted print (:mod:`.core.preview_payload`)."""
+    from .core.pipeline import preview
+    from .core.preview_payload import preview_payload
+
+    result = preview(
+        request["image"],
+        _settings(request),
+        progress=progress,
+        source_name=request.get("source_name"),
+        predict=True,
+    )
+    return preview_payload(result)
+
+
+def _hex(text: str) -> str:
+    kind, value = parse_color(text)
+    if kind != "hex":  # inlet colours are hex; be tolerant anyway
+        return text
+    return "#" + "".join(f"{round(c * 255):02x}" for c in value)
+
+
+def colors_job(request: dict[str, Any], progress: Any) -> dict[str, Any]:
+    """Each mix's colour (measured, or predicted from its inlets) for the settings swatches."""
+    from .core.palette import palette_colors
+
+    palette = settings_from_dict({"palette": request["palette"]}).palette
+    return {
+        "mixes": [
+            {
+                "name": m.name,
+                "rgb": m.rgb_hex,
+                "lab": [round(float(v), 3) for v in m.lab],
+                "measured": bool(m.measured),
+            }
+            for m in palette_colors(palette)
+        ],
+        "inlets": [{"name": i.name, "rgb": _hex(i.color)} for i in palette.inlets],
+    }
+
+
+# --------------------------------------------------------------------------- calibration
+
+
+def _make_calibration(kind: str, settings: Any) -> Any:
+    from .core import calibration as cal
+
+    if kind == "swatches":
+        return cal.swatch_card(settings)
+    if kind == "gamut":
+        return cal.gamut_card(settings)
+    if kind == "retraction":
+        return cal.retraction_ladder(settings)
+    if kind in ("switch_single", "switch_blend"):
+        return cal.switch_ladder(settings, kind="single" if kind == "switch_single" else "blend")
+    raise ConfigError("kind", f"unknown calibration job {kind!r}")
+
+
+def calibration_make_job(request: dict[str, Any], progress: Any) -> dict[str, Any]:
+    """A calibration print's G-code (in the work directory) and its key."""
+    from .core.calibration import save_calibration
+
+    job = _make_calibration(request["calibration"], _settings(request))
+    out = os.path.join(request["workdir"], "calibration.gcode")
+    stats = save_calibration(job, out, source_name=request.get("source_name"))
+    return {
+        "gcode": out,
+        "key": job.to_dict(),
+        "analysis": stats.to_analysis(),
+        "estimated_print_time_s": round(stats.estimated_print_time_s, 1),
+        "lines": stats.lines,
+    }
+
+
+def calibration_compare_job(request: dict[str, Any], progress: Any) -> dict[str, Any]:
+    """The stored measured colours against the prediction, one row per mix."""
+    from .core.calibration import compare
+
+    palette = _settings(request).palette
+    measured = {m.name: m.measured_color for m in palette.mixes if m.measured_color}
+    dates = {m.name: m.measured_date for m in palette.mixes}
+    rows = compare(palette, measured)
+    for row in rows:
+        row["measured_date"] = dates.get(row["name"])
+    return {"measured": rows}
+
+
+def calibration_measure_job(request: dict[str, Any], progress: Any) -> dict[str, Any]:
+    """Measured colours into the palette (optionally refitting the mixing model).
+
+    Returns the comparison rows, the new palette tree (the shell stores it
+    like a settings save) and, with ``refit``, the refit's figures.
+    """
+    import dataclasses
+
+    from .core.calibration import apply_measurements, compare, refit_palette
+
+    settings = _settings(request)
+    colors = request["colors"]
+    body: dict[str, Any] = {"compare": compare(settings.palette, colors)}
+    palette = apply_measurements(settings.palette, colors)
+    if request.get("refit"):
+        refit = refit_palette(palette)
+        body["refit"] = refit.to_dict()
+        palette = refit.palette
+    body["palette"] = settings_to_dict(dataclasses.replace(settings, palette=palette))["palette"]
+    return body
+
+
+def calibration_photo_job(request: dict[str, Any], progress: Any) -> dict[str, Any]:
+    """The colours of a photographed card (stores nothing)."""
+    import numpy as np
+
+    from .core import color
+    from .core.calibration import card_layout, layout_from_dict, measure_photo
+    from .core.calibration.measure import parse_corners
+    from .core.image.io import load_image
+
+    settings = _settings(request)
+    layout_dict = request.get("layout")
+    layout = layout_from_dict(layout_dict) if layout_dict else card_layout(settings)
+    corners = None
+    if (request.get("corners") or "").strip():
+        corners = parse_corners(request["corners"])
+    image = load_image(request["photo"], max_pixels=PHOTO_MAX_PIXELS)
+    scale = image.rgb.shape[1] / image.source_size[0]
+    if corners is not None:
+        corners = corners * scale  # given in the photo's own pixels
+    result = measure_photo(
+        image.rgb,
+        layout,
+        corners=corners,
+        reference=(request.get("reference") or "surround").strip(),
+        reference_color=request.get("reference_color"),
+    )
+    body = result.to_dict()
+    body["corners_px"] = [[x / scale, y / scale] for x, y in body["corners_px"]]
+    body["photo_size"] = list(image.source_size)
+    names = {m.name for m in settings.palette.mixes}
+    for square in body["squares"]:
+        square["in_palette"] = square["name"] in names
+        square["predicted_hex"] = color.lab_to_hex(np.array(square["expected_lab"]))
+    body["preview"] = _rectified_png(result.rectified)
+    return body
+
+
+def _rectified_png(rgb: Any) -> str:
+    """A small PNG of the rectified card as a ``data:`` URL."""
+    import io
+
+    from PIL import Image
+
+    from .core.preview_payload import data_url
+
+    img = Image.fromarray(rgb)
+    img.thumbnail((_PHOTO_PREVIEW_PX, _PHOTO_PREVIEW_PX))
+    buf = io.BytesIO()
+    img.save(buf, format="PNG")
+    return data_url(buf.getvalue())
+
+
+#: Job kind → job.  The worker refuses any other kind.
+JOBS: dict[str, Callable[[dict[str, Any], Any], dict[str, Any]]] = {
+    "slice": slice_job,
+    "preview": preview_job,
+    "colors": colors_job,
+    "calibration_make": calibration_make_job,
+    "calibration_compare": calibration_compare_job,
+    "calibration_measure": calibration_measure_job,
+    "calibration_photo": calibration_photo_job,
+}
