@@ -92,7 +92,7 @@ def resampled_lab(image: LoadedImage | str, settings: Settings):
 def bench_grids(repeat: int, tmp: str, quick: bool) -> None:
     rows, stage_rows = [], []
     stages = None
-    six = np.array([m.lab for m in palette_colors(Settings().palette)])
+    cand = {m.name: m.lab for m in colorplan_module.auto_candidates(Settings())}
     for label, photo, (cols, nrows) in GRIDS[:2] if quick else GRIDS:
         path = save_test_image(
             photo, os.path.join(tmp, f"{photo}_{cols}x{nrows}.png"), (cols, nrows)
@@ -124,7 +124,8 @@ def bench_grids(repeat: int, tmp: str, quick: bool) -> None:
             st = json.load(fh)
         settings = settings_from_dict({"placement": {"width_mm": width_mm}})
         lab, paint = resampled_lab(path, settings)
-        px = per_pixel_delta_e(lab, paint, six)
+        # The per-pixel baseline uses the mixes the plan chose.
+        px = per_pixel_delta_e(lab, paint, np.array([cand[n] for n in st["mixes"]]))
         plan_s, base_s = median([r.seconds for r in runs]), median([r.seconds for r in base])
         plan_cpu = median([r.cpu_seconds for r in runs])
         base_cpu = median([r.cpu_seconds for r in base])
@@ -148,7 +149,7 @@ def bench_grids(repeat: int, tmp: str, quick: bool) -> None:
         )
         stages = list(st["times_s"])
         stage_rows.append([label, *[st["times_s"][s] for s in stages], sum(st["times_s"].values())])
-    print("### Plan per grid (default settings: k = 6, nearest, the six default mixes)\n")
+    print("### Plan per grid (default settings: k = 6, auto, perceptual intent)\n")
     print(
         "Whole processes (interpreter start, imports, load, plan, JSON out) against a baseline "
         "process that imports the libraries, loads the image and runs one SLIC pass.  CPU = "
@@ -195,12 +196,19 @@ def bench_auto(quick: bool) -> None:
     rows = []
     for name in PHOTOS[:1] if quick else PHOTOS:
         image = LoadedImage.from_array(test_image(name))
-        fixed_set = settings_from_dict({"placement": {"width_mm": 100}})
+        col = {"intent": "colorimetric"}
+        fixed_set = settings_from_dict(
+            {"placement": {"width_mm": 100}, "image": {"palette_mode": "nearest", **col}}
+        )
         auto_set = settings_from_dict(
-            {"placement": {"width_mm": 100}, "image": {"palette_mode": "auto"}}
+            {"placement": {"width_mm": 100}, "image": {"palette_mode": "auto", **col}}
         )
         wide_set = settings_from_dict(
-            {"placement": {"width_mm": 100}, "image": {"palette_mode": "auto"}, "palette": CMYKW}
+            {
+                "placement": {"width_mm": 100},
+                "image": {"palette_mode": "auto", **col},
+                "palette": CMYKW,
+            }
         )
         t0 = time.perf_counter()
         fixed = make_color_plan(image, fixed_set)
@@ -232,7 +240,7 @@ def bench_auto(quick: bool) -> None:
                 ", ".join(auto.stats["mixes"]),
             ]
         )
-    print("\n### auto against the fixed six (k = 6, 100 mm wide, auto_step 0.1)\n")
+    print("\n### auto against the fixed six (k = 6, 100 mm wide, auto_step 0.1, colorimetric)\n")
     print(
         "CMY: the default three inlets, 66 candidates; 'all 66 per-pixel' is the floor any "
         "choice of mixes can reach.  CMYKW: five inlets (adds black and white), 1001 candidates.\n"
@@ -258,6 +266,285 @@ def bench_auto(quick: bool) -> None:
             rows,
         )
     )
+
+
+#: Photographs that ship inside installed packages (scikit-image's data directory):
+#: (label, file name).  camera is a greyscale photograph (printed as grey mixes).
+INTENT_PHOTOS = [
+    ("astronaut", "astronaut.png"),
+    ("chelsea", "chelsea.png"),
+    ("coffee", "coffee.png"),
+    ("rocket", "rocket.jpg"),
+    ("motorcycle", "motorcycle_left.png"),
+    ("hubble", "hubble_deep_field.jpg"),
+    ("retina", "retina.jpg"),
+    ("camera (grey)", "camera.png"),
+]
+#: (label, settings overrides) of the configurations compared; the first is the default.
+INTENT_CONFIGS = [
+    ("auto, perceptual (default)", {}),
+    ("auto, colorimetric", {"image": {"intent": "colorimetric"}}),
+    ("paper's six, perceptual", {"image": {"palette_mode": "nearest"}}),
+    ("paper's six, colorimetric", {"image": {"palette_mode": "nearest", "intent": "colorimetric"}}),
+    ("distinct, perceptual", {"image": {"palette_mode": "distinct"}}),
+    ("distinct, colorimetric", {"image": {"palette_mode": "distinct", "intent": "colorimetric"}}),
+]
+INTENT_WIDTH_MM = 100.0
+#: The blur of the lightness correlation ("is the structure still there").
+BLUR_MM = 1.0
+
+
+def _photo(file_name: str) -> LoadedImage:
+    import skimage
+
+    path = os.path.join(os.path.dirname(skimage.__file__), "data", file_name)
+    return load_image(path, max_pixels=10**9)
+
+
+def _blurred_corr(a: np.ndarray, b: np.ndarray, mask: np.ndarray, sigma_px: float) -> float:
+    """Pearson correlation of two lightness maps blurred by a Gaussian (masked)."""
+    from scipy.ndimage import gaussian_filter
+
+    m = mask.astype(np.float64)
+    den = np.maximum(gaussian_filter(m, sigma_px), 1e-9)
+    fa = gaussian_filter(np.where(mask, a, 0.0), sigma_px) / den
+    fb = gaussian_filter(np.where(mask, b, 0.0), sigma_px) / den
+    x, y = fa[mask], fb[mask]
+    if x.std() < 1e-9 or y.std() < 1e-9:
+        return float("nan")
+    return float(np.corrcoef(x, y)[0, 1])
+
+
+def _plan_lightness_corr(plan, image: LoadedImage, settings: Settings) -> float:
+    lab, paint = resampled_lab(image, settings)
+    mix_l = np.array([m.lab[0] for m in plan.mixes])
+    painted = (plan.cells >= 0) & paint
+    plan_l = np.where(painted, mix_l[np.maximum(plan.cells, 0)], 0.0)
+    return _blurred_corr(lab[..., 0], plan_l, painted, BLUR_MM / plan.cell_pitch_mm)
+
+
+def _print_lightness_corr(ev, image: LoadedImage) -> float:
+    from octoprint_impression.core.simulate.figures import image_on_grid
+
+    top = ev.sim.renders["top"]
+    src = image_on_grid(image.rgb, image.paint, top.grid, ev.rect_mm)
+    src_l = color.srgb_to_lab(src.rgb8.astype(np.float64) / 255.0)[..., 0]
+    printed = top.lab[..., 0]
+    mask = src.paint & np.isfinite(printed)
+    return _blurred_corr(src_l, np.nan_to_num(printed), mask, BLUR_MM * top.grid.px_per_mm)
+
+
+def _floor(image: LoadedImage, settings: Settings) -> float:
+    """Every cell its nearest mix among the best k of the whole gamut; no regions."""
+    from octoprint_impression.core.image.mapping import choose_mixes
+
+    lab, paint = resampled_lab(image, settings)
+    cand = np.array([m.lab for m in colorplan_module.auto_candidates(settings)])
+    cells = lab[paint]
+    chosen, _ = choose_mixes(cells, np.ones(len(cells)), cand, settings.image.k)
+    return per_pixel_delta_e(lab, paint, cand[chosen])
+
+
+def bench_intent(quick: bool) -> list[dict]:
+    """Per photograph, mode and intent: plan and predicted print against the picture."""
+    from octoprint_impression.core.pipeline import preview
+
+    photos = INTENT_PHOTOS[:2] if quick else INTENT_PHOTOS
+    configs = INTENT_CONFIGS[:4] if quick else INTENT_CONFIGS
+    rows, summary = [], []
+    for label, file_name in photos:
+        image = _photo(file_name)
+        base = {"placement": {"width_mm": INTENT_WIDTH_MM}}
+        floor = _floor(image, settings_from_dict(base))
+        for name, over in configs:
+            settings = settings_from_dict({**base, **over})
+            t0 = time.perf_counter()
+            res = preview(image, settings, predict=True)
+            seconds = time.perf_counter() - t0
+            plan, ev = res.plan, res.predicted
+            printed = ev.figures["top"]["delta_e"]["mean"]
+            row = {
+                "photo": label,
+                "config": name,
+                "plan_de": plan.stats["mean_delta_e00"],
+                "print_de": printed,
+                "floor": floor,
+                "plan_corr": _plan_lightness_corr(plan, image, settings),
+                "print_corr": _print_lightness_corr(ev, image),
+                "mixes": len(plan.mixes),
+                "seconds": seconds,
+            }
+            summary.append(row)
+            rows.append(
+                [
+                    label,
+                    name,
+                    row["plan_de"],
+                    printed,
+                    floor,
+                    f"{printed / floor:.2f}",
+                    f"{row['plan_corr']:.3f}",
+                    f"{row['print_corr']:.3f}",
+                    row["mixes"],
+                    f"{seconds:.1f}",
+                ]
+            )
+    print(
+        f"\n### Modes and rendering intents on photographs ({INTENT_WIDTH_MM:g} mm wide, k = 6)\n"
+    )
+    print(
+        "Plan ΔE00: every painted cell against its mix; print ΔE00: the simulated top layer "
+        "of the job's own G-code (mixing-chamber lag included) against the picture; floor: "
+        "every cell its nearest mix among the best 6 of the whole gamut (66 mixes), no "
+        f"regions.  Lightness correlation: Pearson r of the picture's and the plan's (or "
+        f"print's) CIELAB L* after a {BLUR_MM:g} mm Gaussian blur.  Targets for the default: "
+        "print r ≥ 0.85, print ΔE00 ≤ 1.2 × floor, at least 4 mixes.\n"
+    )
+    print(
+        markdown_table(
+            [
+                "photo",
+                "configuration",
+                "plan ΔE00",
+                "print ΔE00",
+                "floor ΔE00",
+                "print / floor",
+                "plan L* r",
+                "print L* r",
+                "mixes",
+                "s",
+            ],
+            rows,
+        )
+    )
+    by_config: dict[str, list[dict]] = {}
+    for row in summary:
+        by_config.setdefault(row["config"], []).append(row)
+    agg = []
+    for name, items in by_config.items():
+        agg.append(
+            [
+                name,
+                float(np.mean([r["print_de"] for r in items])),
+                max(r["print_de"] / r["floor"] for r in items),
+                min(r["print_corr"] for r in items),
+                float(np.mean([r["print_corr"] for r in items])),
+                min(r["mixes"] for r in items),
+            ]
+        )
+    print("\n### Summary over the photographs\n")
+    print(
+        markdown_table(
+            [
+                "configuration",
+                "mean print ΔE00",
+                "worst print / floor",
+                "lowest print L* r",
+                "mean print L* r",
+                "fewest mixes",
+            ],
+            agg,
+        )
+    )
+    return summary
+
+
+#: 40 filament colours of the kind a shop sells (name, nominal sRGB).
+SPOOLS_40 = [
+    ("Cyan", "#00a0e0"), ("Magenta", "#e0007a"), ("Yellow", "#ffe000"), ("Black", "#202020"),
+    ("White", "#f4f4f4"), ("Red", "#d0202a"), ("Orange", "#f07818"), ("Green", "#20a040"),
+    ("Blue", "#1840b0"), ("Navy", "#1a2350"), ("Sky", "#70b8e8"), ("Teal", "#008080"),
+    ("Lime", "#9ad020"), ("Olive", "#707020"), ("Brown", "#6a4020"), ("Tan", "#c8a070"),
+    ("Beige", "#e8d8b0"), ("Skin", "#f0c0a0"), ("Pink", "#f090b8"), ("Purple", "#6a2a90"),
+    ("Violet", "#9060c0"), ("Grey", "#808080"), ("Silver", "#b8b8b8"), ("Dark grey", "#404040"),
+    ("Gold", "#c8a020"), ("Mint", "#90e0c0"), ("Coral", "#f07060"), ("Maroon", "#701828"),
+    ("Forest", "#205028"), ("Ochre", "#c08020"), ("Lavender", "#c0a8e0"), ("Turquoise", "#30c0c0"),
+    ("Peach", "#f8b888"), ("Cream", "#f8f0d0"), ("Rust", "#a04018"), ("Plum", "#702050"),
+    ("Steel", "#5878a0"), ("Sand", "#d8c090"), ("Ivory", "#fffff0"), ("Ruby", "#a01030"),
+]  # fmt: skip
+SUGGEST_PHOTOS = ["chelsea.png", "astronaut.png", "coffee.png"]
+
+
+def bench_suggest(repeat: int, quick: bool) -> None:
+    """The spool suggestion: 40 spools, 3 inlets, against one SLIC pass on the same grid."""
+    from octoprint_impression.core.colorplan import prepare_picture
+    from octoprint_impression.core.config import Spool
+    from octoprint_impression.core.suggest import suggest_spools
+
+    spools = [Spool(n, h) for n, h in SPOOLS_40]
+    settings = Settings()  # fitted to the bed: the grid a default job plans on
+    rows = []
+    for file_name in SUGGEST_PHOTOS[:1] if quick else SUGGEST_PHOTOS:
+        image = _photo(file_name)
+        prepared = prepare_picture(image, settings)
+        lab = prepared.image8.image_lab()
+        paint = prepared.image8.index >= 0
+        slic_s, _ = _timed_call(
+            lambda lab=lab, paint=paint: segment.superpixels(
+                lab, paint, size_px=23.0, compactness=10.0
+            ),
+            repeat,
+        )
+        sug_s, sug = _timed_call(
+            lambda image=image: suggest_spools(image, spools, settings, 3, 5), repeat
+        )
+        best = sug.sets[0]
+        # The full plan (cleanup included) of the best set, and of the default CMY.
+        from octoprint_impression.core.config import settings_to_dict
+
+        tree = settings_to_dict(settings)
+        tree["palette"] = settings_to_dict(Settings(palette=best.palette))["palette"]
+        full = make_color_plan(prepared, settings_from_dict(tree))
+        cmy = make_color_plan(prepared, settings)
+        rows.append(
+            [
+                file_name.split(".")[0],
+                f"{prepared.spec.rows}×{prepared.spec.cols}",
+                sug.stats["sets_total"],
+                sug.stats["mixes_predicted"],
+                slic_s,
+                sug_s,
+                f"{sug_s / slic_s:.1f}",
+                ", ".join(best.names),
+                best.mean_delta_e00,
+                full.stats["mean_delta_e00"],
+                cmy.stats["mean_delta_e00"],
+            ]
+        )
+    print("\n### Which filaments to load: 40 spools, 3 inlets (default grid, fitted to the bed)\n")
+    print(
+        "suggest: the whole `suggest_spools` call (load, resample, SLIC, screen all sets on a "
+        "sample, refine 40, plan the best 5) against one SLIC pass on the same grid, median of "
+        f"{repeat}; target ≤ 10×.  Best set's ΔE00: the suggestion's figure (plan before cleanup) "
+        "and the full plan with that palette, beside the default C/M/Y inlets.\n"
+    )
+    print(
+        markdown_table(
+            [
+                "photo",
+                "grid",
+                "sets",
+                "mixes predicted",
+                "SLIC s",
+                "suggest s",
+                "ratio",
+                "best set",
+                "its ΔE00 (suggest)",
+                "its ΔE00 (plan)",
+                "C/M/Y plan ΔE00",
+            ],
+            rows,
+        )
+    )
+
+
+def _timed_call(fn, repeat: int):
+    times, result = [], None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        result = fn()
+        times.append(time.perf_counter() - t0)
+    return median(times), result
 
 
 def _synthetic(n: int, seed: int = 0):
@@ -354,9 +641,16 @@ def main() -> None:
     parser.add_argument("--slic", action="store_true", help="also compare SLIC implementations")
     parser.add_argument("--quick", action="store_true", help="skip the 1000×1000 grid")
     parser.add_argument("--only-slic", action="store_true", help="only the SLIC comparison")
+    parser.add_argument(
+        "--only-intent", action="store_true", help="only the modes/intents and suggestion tables"
+    )
     args = parser.parse_args()
     if args.only_slic:
         bench_slic(args.repeat, args.quick)
+        return
+    if args.only_intent:
+        bench_intent(args.quick)
+        bench_suggest(args.repeat, args.quick)
         return
     print(
         f"Colour-plan benchmark; SLIC in use: {segment.DEFAULT_METHOD}; "
@@ -365,6 +659,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench-plan-") as tmp:
         bench_grids(args.repeat, tmp, args.quick)
     bench_auto(args.quick)
+    bench_intent(args.quick)
+    bench_suggest(args.repeat, args.quick)
     if args.slic:
         bench_slic(args.repeat, args.quick)
 

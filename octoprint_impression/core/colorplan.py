@@ -252,6 +252,11 @@ def plan_candidates(settings: Settings) -> tuple[PlanMix, ...]:
     return palette_colors(settings.palette)
 
 
+#: Extra weight of ΔL* in the perceptual intent's choice and assignment of mixes
+#: (:func:`~.image.mapping.distance`); chosen from ``benchmarks/bench_plan.py``.
+PERCEPTUAL_LIGHTNESS_WEIGHT = 1.0
+
+
 def intent_targets(
     sp: Superpixels, candidates_lab: np.ndarray, intent: str
 ) -> tuple[np.ndarray, PerceptualMap | None]:
@@ -292,9 +297,16 @@ def assign_superpixels(
     """
     opts = settings.image
     extra: dict[str, Any] = {}
+    lw = PERCEPTUAL_LIGHTNESS_WEIGHT if opts.intent == "perceptual" else 0.0
     if opts.palette_mode == "auto":
         chosen, cost = choose_mixes(
-            targets, sp.sizes, candidates_lab, opts.k, progress.sub(0, 0.9), budget=budget
+            targets,
+            sp.sizes,
+            candidates_lab,
+            opts.k,
+            progress.sub(0, 0.9),
+            budget=budget,
+            lightness_weight=lw,
         )
         extra["clusters"] = int(chosen.size)
         # The search's own objective: weighted mean ΔE00 of the binned superpixel targets.
@@ -309,9 +321,9 @@ def assign_superpixels(
             # superpixels to their nearest chosen mix would undo it.
             progress.report(1.0)
             return map_distinct(clusters.centers, candidates_lab)[clusters.labels], extra
-        chosen = np.unique(map_nearest(clusters.centers, candidates_lab))
+        chosen = np.unique(map_nearest(clusters.centers, candidates_lab, lw))
     progress.check()
-    sp_mix = chosen[map_nearest(targets, candidates_lab[chosen])]
+    sp_mix = chosen[map_nearest(targets, candidates_lab[chosen], lw)]
     progress.report(1.0)
     return sp_mix, extra
 

@@ -55,9 +55,26 @@ __all__ = [
 AUTO_BUDGET = 1_500_000
 
 
-def map_nearest(centers_lab: np.ndarray, mix_lab: np.ndarray) -> np.ndarray:
-    """Index of the nearest mix (ΔE00) for each centre; ties go to the lower index."""
-    d = delta_e00(np.asarray(centers_lab)[:, None, :], np.asarray(mix_lab)[None, :, :])
+def distance(a: np.ndarray, b: np.ndarray, lightness_weight: float = 0.0) -> np.ndarray:
+    """ΔE00, or with ``lightness_weight`` w > 0 ``sqrt(ΔE00² + (w ΔL*)²)`` (broadcasting).
+
+    The perceptual intent weights lightness up so that the mixes it chooses
+    and assigns keep the picture's light and dark structure.
+    """
+    d = delta_e00(a, b)
+    if lightness_weight > 0:
+        dl = np.asarray(a)[..., 0] - np.asarray(b)[..., 0]
+        d = np.sqrt(d * d + (lightness_weight * dl) ** 2)
+    return d
+
+
+def map_nearest(
+    centers_lab: np.ndarray, mix_lab: np.ndarray, lightness_weight: float = 0.0
+) -> np.ndarray:
+    """Index of the nearest mix (ΔE00, see :func:`distance`) for each centre; ties go low."""
+    d = distance(
+        np.asarray(centers_lab)[:, None, :], np.asarray(mix_lab)[None, :, :], lightness_weight
+    )
     return np.argmin(d, axis=1)
 
 
@@ -121,6 +138,7 @@ def choose_mixes(
     progress: Progress | None = None,
     max_passes: int = 8,
     budget: int = AUTO_BUDGET,
+    lightness_weight: float = 0.0,
 ) -> tuple[np.ndarray, float]:
     """Choose ``k`` candidates minimising the weighted mean ΔE00 of the samples.
 
@@ -135,7 +153,7 @@ def choose_mixes(
     progress = progress or Progress()
     samples, weights, _size = bin_samples(sample_lab, sample_weights, len(candidate_lab), budget)
     w = weights / weights.sum()
-    d = delta_e00(samples[:, None, :], np.asarray(candidate_lab)[None, :, :])
+    d = distance(samples[:, None, :], np.asarray(candidate_lab)[None, :, :], lightness_weight)
     n_cand = d.shape[1]
     k = min(k, n_cand)
     progress.report(0.3)
