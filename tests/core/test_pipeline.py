@@ -172,11 +172,12 @@ def test_octoprints_analysis_agrees_with_our_estimates(job):
     volume = sum(theirs["extrusion_volume"])
     assert ours["filament"]["tool0"]["length"] == pytest.approx(length, rel=0.05)
     assert ours["filament"]["tool0"]["volume"] == pytest.approx(volume, rel=0.05)
-    # Their time ignores acceleration (ours is longer for short moves) but counts a
-    # wipe-retraction at E's speed instead of XY's (ours is shorter there): the same
-    # order, not the same number.
+    # Their time ignores acceleration (ours is longer for short moves) but runs a
+    # wipe-retraction over its E length, not its XY length as the firmware does
+    # (ours is shorter there: 284 of OctoPrint's 489 s on the coffee walk are
+    # wipes, 47 s by XY): the same order, not the same number.
     their_s = theirs["total_time"] * 60
-    assert 0.7 * their_s <= ours["estimatedPrintTime"] <= 3 * their_s
+    assert 0.5 * their_s <= ours["estimatedPrintTime"] <= 3 * their_s
 
 
 def test_filament_per_inlet_adds_up_and_follows_the_mixes(job):
