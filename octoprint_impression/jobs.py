@@ -216,6 +216,22 @@ def _rectified_png(rgb: Any) -> str:
     return data_url(buf.getvalue())
 
 
+def suggest_job(request: dict[str, Any], progress: Any) -> dict[str, Any]:
+    """The best sets of the settings' spools for an image (:mod:`.core.suggest`)."""
+    from .core.suggest import suggest_spools, suggestion_to_dict
+
+    settings = _settings(request)
+    result = suggest_spools(
+        request["image"],
+        settings.spools,
+        settings,
+        inlets=int(request.get("inlets") or len(settings.palette.inlets)),
+        top=int(request.get("top") or 5),
+        progress=progress,
+    )
+    return suggestion_to_dict(result)
+
+
 #: Job kind → job.  The worker refuses any other kind.
 JOBS: dict[str, Callable[[dict[str, Any], Any], dict[str, Any]]] = {
     "slice": slice_job,
@@ -225,4 +241,5 @@ JOBS: dict[str, Callable[[dict[str, Any], Any], dict[str, Any]]] = {
     "calibration_compare": calibration_compare_job,
     "calibration_measure": calibration_measure_job,
     "calibration_photo": calibration_photo_job,
+    "suggest": suggest_job,
 }

@@ -62,28 +62,6 @@ def _read_spools(path: str) -> Any:
         raise UsageError(f"spool list {path}: {exc}") from None
 
 
-def _as_json(suggestion: Any) -> dict[str, Any]:
-    return {
-        "sets": [
-            {
-                "rank": i + 1,
-                "spools": list(s.names),
-                "spool_indices": list(s.spools),
-                "mean_delta_e00": s.mean_delta_e00,
-                "screen_delta_e76": s.screen_delta_e76,
-                "refine_delta_e00": s.refine_delta_e00,
-                "mixes": [{"name": n, "rgb": h} for n, h in s.mixes],
-                "palette": {
-                    "inlets": [{"name": x.name, "color": x.color} for x in s.palette.inlets],
-                    "mixes": [{"name": m.name, "ratios": list(m.ratios)} for m in s.palette.mixes],
-                },
-            }
-            for i, s in enumerate(suggestion.sets)
-        ],
-        "stats": suggestion.stats,
-    }
-
-
 def run(args: argparse.Namespace) -> int:
     check_input_file(args.image)
     check_output_file(args.json)
@@ -93,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
         args.overrides,
         **{"placement.width_mm": args.width_mm, "placement.height_mm": args.height_mm},
     )
-    from ..core.suggest import suggest_spools
+    from ..core.suggest import suggest_spools, suggestion_to_dict
 
     show = progress_printer("suggest")
     result = suggest_spools(
@@ -107,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         try:
             with atomic_output(args.json, "w") as fh:
-                json.dump(_as_json(result), fh, indent=2)
+                json.dump(suggestion_to_dict(result), fh, indent=2)
                 fh.write("\n")
         except OSError as exc:
             raise UsageError(f"cannot write output: {exc.strerror or exc}") from None

@@ -70,6 +70,7 @@ __all__ = [
     "palette_for_spools",
     "spool_hex",
     "suggest_spools",
+    "suggestion_to_dict",
 ]
 
 #: Samples of the picture for stage 1 (binned superpixel means).
@@ -427,3 +428,38 @@ def _auto_settings(settings: Settings) -> Settings:
 
     image: ImageParams = dataclasses.replace(settings.image, palette_mode="auto")
     return dataclasses.replace(settings, image=image)
+
+
+def suggestion_to_dict(suggestion: Suggestion) -> dict[str, Any]:
+    """The suggestion as JSON: each set's figures, mixes, palette and a PNG thumbnail.
+
+    ``palette`` is the settings tree's ``palette`` group that loads the set
+    (inlets and their mixes); ``thumbnail_png`` is a ``data:`` URL.
+    """
+    import base64
+    import io
+
+    from PIL import Image
+
+    sets = []
+    for rank, s in enumerate(suggestion.sets, 1):
+        buf = io.BytesIO()
+        Image.fromarray(s.thumbnail, "RGBA").save(buf, format="PNG")
+        sets.append(
+            {
+                "rank": rank,
+                "spools": list(s.names),
+                "spool_indices": list(s.spools),
+                "mean_delta_e00": s.mean_delta_e00,
+                "screen_delta_e76": s.screen_delta_e76,
+                "refine_delta_e00": s.refine_delta_e00,
+                "mixes": [{"name": n, "rgb": h} for n, h in s.mixes],
+                "palette": {
+                    "inlets": [{"name": i.name, "color": i.color} for i in s.palette.inlets],
+                    "mixes": [{"name": m.name, "ratios": list(m.ratios)} for m in s.palette.mixes],
+                },
+                "thumbnail_png": "data:image/png;base64,"
+                + base64.b64encode(buf.getvalue()).decode("ascii"),
+            }
+        )
+    return {"sets": sets, "stats": suggestion.stats}
