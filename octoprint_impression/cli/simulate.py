@@ -23,6 +23,7 @@ from typing import Any
 from ..core.fileio import atomic_output
 from ..core.simulate import SimParams, evaluate
 from ..core.simulate.pictures import heatmap_rgba, png_bytes, render_rgba
+from ..core.simulate.purge import PURGE_VOLUME_PER_SWITCH_MM3
 from ..core.simulate.simulator import DEFAULT_PX_PER_MM
 from . import (
     UsageError,
@@ -114,7 +115,7 @@ def _summary(fig: dict[str, Any]) -> str:
         )
     towers = fig.get("purge_tower") or []
     if towers:
-        t = max(towers, key=lambda d: d["purge_mm3"] == 90.0)
+        t = max(towers, key=lambda d: d["purge_mm3"] == PURGE_VOLUME_PER_SWITCH_MM3)
         parts.append(
             f"a purge tower ({t['purge_mm3']:g} mm³ × {t['switches']}) would waste "
             f"{t['waste_g']:.2f} g and take {100 * (t['time_ratio'] - 1):.1f} % longer"

@@ -12,12 +12,9 @@ import base64
 from typing import Any
 
 from .jsonsafe import json_safe
+from .simulate.purge import PURGE_VOLUME_PER_SWITCH_MM3
 
 __all__ = ["PURGE_VOLUME_PER_SWITCH_MM3", "predicted_payload", "preview_payload"]
-
-#: A purge tower flushes about this much per colour switch (mm³); our
-#: paintings switch in place, so this is what each switch saves.
-PURGE_VOLUME_PER_SWITCH_MM3 = 90.0
 
 
 def data_url(png: bytes) -> str:

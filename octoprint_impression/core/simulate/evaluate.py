@@ -19,14 +19,14 @@ from ..config import Settings
 from ..image.grid import grid_spec, resample
 from ..image.io import LoadedImage
 from .figures import compare_to_image, image_on_grid, nearest_mix_baseline
-from .purge import purge_tower
+from .purge import PURGE_VOLUME_PER_SWITCH_MM3, purge_tower
 from .simulator import SimParams, Simulation, simulate
 
 __all__ = ["DEFAULT_PURGE_MM3", "Evaluation", "evaluate", "header_painting", "painting_rect"]
 
 #: Purge volumes of the tower baseline: 60 and 100 bracket what slicers
-#: purge, 90 is PrusaSlicer's Geeetech minimum (domain.md §5).
-DEFAULT_PURGE_MM3 = (60.0, 90.0, 100.0)
+#: purge, the middle one is PrusaSlicer's Geeetech minimum (domain.md §5).
+DEFAULT_PURGE_MM3 = (60.0, PURGE_VOLUME_PER_SWITCH_MM3, 100.0)
 
 
 @dataclass

@@ -30,7 +30,18 @@ from .figures import PLA_DENSITY_G_MM3
 if TYPE_CHECKING:
     from .simulator import Simulation
 
-__all__ = ["TOWER_GAP_MM", "PurgeTowerEstimate", "purge_tower", "switch_points"]
+__all__ = [
+    "PURGE_VOLUME_PER_SWITCH_MM3",
+    "TOWER_GAP_MM",
+    "PurgeTowerEstimate",
+    "purge_tower",
+    "switch_points",
+]
+
+#: What a slicer purges per colour switch (mm³): PrusaSlicer's Geeetech
+#: profile minimum (domain.md §5).  Our paintings switch in place, so this is
+#: also what each of their switches saves.
+PURGE_VOLUME_PER_SWITCH_MM3 = 90.0
 
 #: Clearance between the painting and the tower.
 TOWER_GAP_MM = 5.0
