@@ -114,3 +114,40 @@ def test_checker_tells_forbidden_imports(source: str, bad: bool) -> None:
     # The checker itself, on a module placed where core modules live (core/<sub>/mod.py).
     probe = CORE_DIR / "toolpath" / "_architecture_probe.py"
     assert bool(violations(probe, source)) is bad, imported_modules(probe, source)
+
+
+def _reached(graph: dict[str, set[str]], start: str) -> set[str]:
+    seen, todo = set(), [start]
+    while todo:
+        for target in graph[todo.pop()]:
+            if target not in seen:
+                seen.add(target)
+                todo.append(target)
+    return seen
+
+
+def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The import circles of ``graph`` (module -> modules it imports), each sorted."""
+    cycles: list[list[str]] = []
+    for root in sorted(graph):
+        reach = _reached(graph, root)
+        if root in reach and not any(root in c for c in cycles):
+            cycles.append(sorted(m for m in reach if root in _reached(graph, m)))
+    return cycles
+
+
+def test_core_modules_import_each_other_without_a_circle() -> None:
+    # Counted with the imports behind TYPE_CHECKING and inside functions: a
+    # circle hidden there still means neither module can be read alone (the
+    # simulator's data classes live in simulate/model.py for this reason).
+    names = {_module_name(p): p for p in CORE_MODULES}
+    graph = {
+        name: {m for _, m in imported_modules(path) if m in names and m != name}
+        for name, path in names.items()
+    }
+    assert import_cycles(graph) == []
+
+
+def test_circle_finder_finds_a_hidden_circle() -> None:
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
+    assert import_cycles(graph) == [["a", "b", "c"]]

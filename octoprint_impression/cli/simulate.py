@@ -22,9 +22,9 @@ from typing import Any
 
 from ..core.fileio import atomic_output
 from ..core.simulate import SimParams, evaluate
+from ..core.simulate.model import DEFAULT_PX_PER_MM
 from ..core.simulate.pictures import heatmap_rgba, png_bytes, render_rgba
 from ..core.simulate.purge import PURGE_VOLUME_PER_SWITCH_MM3
-from ..core.simulate.simulator import DEFAULT_PX_PER_MM
 from . import (
     UsageError,
     add_settings_arguments,

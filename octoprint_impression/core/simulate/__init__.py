@@ -12,11 +12,12 @@ from __future__ import annotations
 from .chamber import Deposit, run_chamber
 from .evaluate import Evaluation, evaluate, painting_rect
 from .figures import PLA_DENSITY_G_MM3, compare_to_image, job_figures, nearest_mix_baseline
+from .model import LayerRender, SimParams, Simulation
 from .pictures import heatmap_rgba, png_bytes, render_rgba
 from .purge import PurgeTowerEstimate, purge_tower
 from .reader import Moves, read_gcode
 from .render import Grid, rasterise
-from .simulator import LayerRender, SimParams, Simulation, chamber_volume_mm3, simulate
+from .simulator import chamber_volume_mm3, simulate
 
 __all__ = [
     "PLA_DENSITY_G_MM3",

@@ -19,8 +19,9 @@ from ..config import Settings
 from ..image.grid import grid_spec, resample
 from ..image.io import LoadedImage
 from .figures import compare_to_image, image_on_grid, nearest_mix_baseline
+from .model import SimParams, Simulation
 from .purge import PURGE_VOLUME_PER_SWITCH_MM3, purge_tower
-from .simulator import SimParams, Simulation, simulate
+from .simulator import simulate
 
 __all__ = ["DEFAULT_PURGE_MM3", "Evaluation", "evaluate", "header_painting", "painting_rect"]
 

@@ -25,7 +25,7 @@ from ..gcode.estimate import planned_times_s
 from .render import Grid
 
 if TYPE_CHECKING:
-    from .simulator import LayerRender, Simulation
+    from .model import LayerRender, Simulation
 
 __all__ = [
     "PLA_DENSITY_G_MM3",

@@ -12,7 +12,7 @@ import io
 
 import numpy as np
 
-from .simulator import LayerRender
+from .model import LayerRender
 
 __all__ = ["HEATMAP_MAX_DE", "heatmap_rgba", "png_bytes", "render_rgba"]
 

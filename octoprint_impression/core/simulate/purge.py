@@ -28,7 +28,7 @@ from ..gcode.estimate import planned_times_s
 from .figures import PLA_DENSITY_G_MM3
 
 if TYPE_CHECKING:
-    from .simulator import Simulation
+    from .model import Simulation
 
 __all__ = [
     "PURGE_VOLUME_PER_SWITCH_MM3",
