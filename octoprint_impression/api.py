@@ -11,6 +11,8 @@ anonymous callers because ``is_api_protected`` is True):
 ``POST preview``                    PREVIEW: start (or fetch cached) preview
 ``POST cancel_preview``             PREVIEW
 ``POST cancel_slice``               SLICE: cancel slicing into a G-code path
+``POST suggest``                    PREVIEW: start "which spools to load?" for an image
+``GET ?suggestion=<id>``            PREVIEW: a suggestion job's state and result
 ``POST calibration_*``              see :mod:`.calibration_api`
 ==================================  ==========================================
 
@@ -47,6 +49,7 @@ COMMANDS: dict[str, list[str]] = {
     "preview": ["path"],
     "cancel_preview": ["job"],
     "cancel_slice": ["gcode"],
+    "suggest": ["path"],
     **CALIBRATION_COMMANDS,  # calibration_api.py
 }
 
@@ -191,6 +194,12 @@ class ImpressionApi:
             if entry is None:
                 _error(404, gettext("No slicing job known for this file."))
             return flask.jsonify(entry)
+        if "suggestion" in request.args:
+            self._require(self._preview_permission())
+            job = self._plugin.suggestions.get(request.args["suggestion"])
+            if job is None:
+                _error(404, gettext("No such suggestion job."))
+            return flask.jsonify(job.as_dict())
         self._require(self._preview_permission())
         return flask.jsonify(
             {
@@ -254,6 +263,46 @@ class ImpressionApi:
         if job is None:
             _error(404, gettext("No such preview job."))
         return flask.jsonify({"job": job.id, "status": job.as_dict()["status"]})
+
+    def _cmd_suggest(self, data: dict[str, Any]) -> Any:
+        """Rank sets of the stored spools for an image, in the worker (:mod:`.suggestions`)."""
+        from .core.config import settings_to_dict
+
+        self._require(self._preview_permission())
+        _path, absolute = self.resolve_image(data.get("path"))
+        try:
+            settings = build_settings(self._stored(), {}, self._plugin.current_printer_profile())
+        except ConfigError as exc:
+            return flask.make_response(flask.jsonify({"error": str(exc)}), 400)
+        inlets = data.get("inlets") or len(settings.palette.inlets)
+        top = data.get("top") or 5
+        if not isinstance(inlets, int) or not 2 <= inlets <= 5:
+            return flask.make_response(
+                flask.jsonify({"error": gettext("The inlet count must be 2 to 5.")}), 400
+            )
+        if not isinstance(top, int) or not 1 <= top <= 10:
+            return flask.make_response(
+                flask.jsonify({"error": gettext("top must be a whole number from 1 to 10.")}), 400
+            )
+        if len(settings.spools) < inlets:
+            return flask.make_response(
+                flask.jsonify(
+                    {
+                        "error": gettext(
+                            "Add at least %(n)d spools to the spool list first.", n=inlets
+                        )
+                    }
+                ),
+                400,
+            )
+        request = {
+            "image": absolute,
+            "settings": settings_to_dict(settings),
+            "inlets": inlets,
+            "top": top,
+        }
+        job = self._plugin.suggestions.submit(request)
+        return flask.make_response(flask.jsonify({"job": job.id, "status": "running"}), 202)
 
     def _cmd_cancel_slice(self, data: dict[str, Any]) -> Any:
         self._require(Permissions.SLICE)

@@ -19,6 +19,7 @@ from .core.config import settings_to_dict
 from .core.errors import ConfigError
 from .previews import PreviewJob, PreviewManager
 from .slicer import EXTENSION_TREE, ImpressionSlicer, slicer_properties
+from .suggestions import SuggestionManager
 
 from .worker import WarmWorker, WorkerJob
 
@@ -49,6 +50,7 @@ class ImpressionPlugin(
         self.slicing_events = SlicingEvents()
         self.api = ImpressionApi(self)
         self.calibration = CalibrationApi(self)
+        self.suggestions = SuggestionManager(self._logger)
 
     # ------------------------------------------------------------------ services for the modules
 
@@ -106,6 +108,7 @@ class ImpressionPlugin(
     def on_shutdown(self) -> None:
         self.slicer.shutdown()
         self.previews.shutdown()
+        self.suggestions.shutdown()
 
     ##~~ SettingsPlugin
 
@@ -247,6 +250,7 @@ class ImpressionPlugin(
                 "js/impression_settings.js",
                 "js/impression_preview.js",
                 "js/impression_calibration.js",
+                "js/impression_spools.js",
             ],
             "clientjs": ["clientjs/impression.js"],
             "css": ["css/impression.css"],
