@@ -96,6 +96,18 @@
         return this.base.simpleApiCommand(PLUGIN, "cancel_slice", {gcode: gcode}, opts);
     };
 
+    /**
+     * The first ``bytes`` bytes of the local G-code file ``path`` as text (an HTTP range
+     * request on OctoPrint's download route): enough for the header Impression writes.
+     */
+    OctoPrintImpressionClient.prototype.gcodeHead = function (path, bytes, opts) {
+        opts = $.extend({}, opts || {});
+        opts.headers = $.extend({}, opts.headers || {}, {
+            Range: "bytes=0-" + ((bytes || 16384) - 1)
+        });
+        return this.base.files.download("local", path, opts);
+    };
+
     OctoPrintClient.registerPluginComponent(PLUGIN, OctoPrintImpressionClient);
     return OctoPrintImpressionClient;
 });
