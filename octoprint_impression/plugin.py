@@ -237,6 +237,12 @@ class ImpressionPlugin(
             # file-list entries of the "image" type (OctoPrint renders each type
             # with a template "files_template_<type>"; without one the list breaks)
             {"type": "generic", "template": "impression_filetypes.jinja2", "custom_bindings": True},
+            # the mix legend under OctoPrint's GCode Viewer (moved there by its view model)
+            {
+                "type": "generic",
+                "template": "impression_gcodeviewer.jinja2",
+                "custom_bindings": True,
+            },
         ]
 
     ##~~ AssetPlugin
@@ -250,6 +256,7 @@ class ImpressionPlugin(
                 "js/impression_settings.js",
                 "js/impression_preview.js",
                 "js/impression_calibration.js",
+                "js/impression_gcodeviewer.js",
                 "js/impression_spools.js",
             ],
             "clientjs": ["clientjs/impression.js"],
