@@ -92,10 +92,10 @@ def test_paths_and_travels_match_the_toolpath(toolpath):
         assert len(lay["travels"]) == len(flat_paths) - 1
         for t, a, b in zip(lay["travels"], flat_paths, flat_paths[1:]):
             assert np.allclose(t, [*a.points[-1], *b.points[0]], atol=0.006)
-    # Identical layers are referenced, not repeated; odd layers reverse the mix order.
+    # Identical layers are referenced, not repeated.  Odd layers have their
+    # own paths (staggered seams, the walker's other subgrid), drawn in full.
     assert "sections" in pv["layers"][0]
-    assert pv["layers"][1]["same_as"] == 0
-    assert pv["layers"][1]["section_order"] == list(range(len(toolpath.layers[0].sections)))[::-1]
+    assert "sections" in pv["layers"][1]
     assert pv["layers"][2]["same_as"] == 0
 
 

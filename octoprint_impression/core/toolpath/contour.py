@@ -39,6 +39,7 @@ form one path.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import cv2
@@ -48,10 +49,17 @@ from scipy import ndimage
 from .order import GridPath, Item, or_opt_constrained
 from .simplify import simplify_chain
 
-__all__ = ["LINK_MAX_CELLS", "contour_items", "ring_depth"]
+__all__ = ["LINK_MAX_CELLS", "SEAM_SHIFT_CELLS", "contour_items", "ring_depth", "seam_shifted"]
 
 #: Longest extruding link between chained cells or rings, in cells (1.5 line widths).
 LINK_MAX_CELLS = 3.0
+
+#: How far along its ring a path starts on odd layers, in cells (0.6 mm, 1.5
+#: lines): far enough that a layer's starts, links and retraction points do not
+#: sit on those below (the links of a region follow its first ring's start),
+#: short enough to add little travel (a head arriving from a few millimetres
+#: away travels about the same to a point 3 cells along).
+SEAM_SHIFT_CELLS = 3
 
 #: Depth step between stored rings, in cells: one line width.
 RING_PITCH_CELLS = 2.0
@@ -297,7 +305,7 @@ class _RingBuilder:
         self.origin = np.array([box[0].start, box[1].start])
         self.entries = np.concatenate([_entry_cells(pieces[r]) for r in roots]).astype(float)
 
-    def __call__(self, entry: int) -> list[GridPath]:
+    def __call__(self, entry: int, seam_shift: int = 0) -> list[GridPath]:
         pieces, o = self.pieces, self.origin
         shape = self.mask.shape
         # Entry cells of the rings that may be printed now (their enclosing
@@ -355,9 +363,15 @@ class _RingBuilder:
             i = int(avail[r, c])
             p = pieces[i]
             disable(i)
-            verts, idx = _oriented(p, int(where[r, c]))
+            at = int(where[r, c])
+            verts, idx = _oriented(p, at)
             local = verts - o
-            if cur_v and dist <= LINK_MAX_CELLS and _inside(self.mask, pos, local[0]):
+            linked = bool(cur_v) and dist <= LINK_MAX_CELLS and _inside(self.mask, pos, local[0])
+            if not linked and seam_shift and p.closed:
+                # A new path starts a little further along its ring.
+                verts, idx = _oriented(p, (at + seam_shift) % len(p.cells))
+                local = verts - o
+            if linked:
                 # Extruding link from the previous ring: its steps count as points.
                 offset = last + max(1, round(dist))
                 cur_closed = False
@@ -384,6 +398,16 @@ class _RingBuilder:
             for k, ps in enumerate(held)
         ]
         return [out[k] for k in or_opt_constrained(out, before)]
+
+
+def seam_shifted(items: list[Item], shift: int = SEAM_SHIFT_CELLS) -> list[Item]:
+    """The items of :func:`contour_items` with each new path started ``shift`` cells on.
+
+    For odd layers: the same rings, entered at the same cells, but each path
+    that does not continue the previous one begins ``shift`` cells further
+    along its ring, and the rings linked to it follow.
+    """
+    return [Item(it.entries, functools.partial(it.build, seam_shift=shift)) for it in items]
 
 
 def _entry_cells(p: _Piece) -> np.ndarray:

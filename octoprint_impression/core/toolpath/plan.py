@@ -1,10 +1,23 @@
 """ColorPlan → Toolpath: paths per mix, their order, and the layers.
 
-Every layer prints the same paths (a painting is a few identical layers; the
-colour plan does not change with Z), so each mix's paths are computed and
-ordered once and shared by all layers; only the mix order alternates (the
-plan's :meth:`~..plan.ColorPlan.order_for_layer`), so a layer starts with the
-mix the previous one ended with.
+The colour plan does not change with Z, but the layers do not repeat one
+another's paths: the mix order alternates (the plan's
+:meth:`~..plan.ColorPlan.order_for_layer`, so a layer starts with the mix the
+previous one ended with), and each mix's paths are ordered again from where
+the head arrives, so odd layers enter the regions elsewhere and their starts,
+links and retraction points do not pile up on those below.  The walker also
+steps on the other subgrid on odd layers (half a line diagonally beside).
+Layers of the same parity share their paths (the preview sees identical
+sections).
+
+Per path the planner also decides what only it can know (the writer sees no
+mask): whether the travel to the next path of the section is a short hop over
+the mix's own area (:attr:`~.model.Path.hop_after`; every other travel is
+retracted), and, for the walker, the flow of diagonal segments
+(:attr:`~.model.Path.flow`).  A path whose deliberately extruded part would
+be shorter than half a line width (:func:`_too_short`) is not printed: its
+cells are excluded (the paper's black spots, "print areas too small to be
+meaningfully printed").
 """
 
 from __future__ import annotations
@@ -19,8 +32,8 @@ from ..config import Settings
 from ..errors import NothingToPrint
 from ..plan import ColorPlan
 from ..progress import Progress
-from .contour import contour_items
-from .model import Layer, Path, Section, Toolpath
+from .contour import contour_items, seam_shifted
+from .model import MAX_WIPE_SHARE, SHORT_HOP_MM, Layer, Path, Section, Toolpath
 from .order import GridPath, order_items
 
 __all__ = ["plan_toolpath"]
@@ -53,10 +66,12 @@ def plan_toolpath(plan: ColorPlan, settings: Settings, progress: Progress = Prog
         ``stats`` (JSON): ``paths``, ``points_extruded``,
         ``extruded_length_mm``, ``travel_length_mm`` (straight jumps between
         consecutive paths of a layer, across sections) and ``travel_ratio``,
-        summed over all layers, with ``per_layer`` figures; ``breaks`` and
+        summed over all layers, with ``per_layer`` figures; ``hops`` (travels
+        left unretracted: short hops over the mix's own area); ``breaks`` and
         ``back_steps`` (walk) and ``rings`` (contour: ring chains traced),
-        summed over all layers; ``points_excluded`` (cells, one layer's
-        worth: every layer is the same); ``strategy``, ``grid``, ``seconds``.
+        summed over all layers; ``points_excluded`` (cells left unprinted on
+        any layer) and ``paths_too_short`` (paths left out, one of each
+        parity of layers); ``strategy``, ``grid``, ``seconds``.
 
     Raises
     ------
@@ -68,6 +83,7 @@ def plan_toolpath(plan: ColorPlan, settings: Settings, progress: Progress = Prog
     pr = settings.print
     pitch = float(plan.cell_pitch_mm)
     strategy = tp.strategy
+    point_pitch = pitch * 2 if strategy == "walk" else pitch
     rows, cols = plan.grid
     cells = np.asarray(plan.cells)
 
@@ -75,61 +91,68 @@ def plan_toolpath(plan: ColorPlan, settings: Settings, progress: Progress = Prog
     # Mixes painted but missing from the order are still printed, last.
     present = [int(m) for m in np.unique(cells) if m >= 0 and m < len(plan.mixes)]
     used += [m for m in present if m not in used]
+    used = [m for m in used if m in present]
+    masks = {m: cells == m for m in used}
 
-    section_paths: dict[int, tuple[Path, ...]] = {}
     excluded = np.asarray(plan.excluded, bool).copy()
-    breaks = rings = back_steps = 0
-    head = np.zeros(2)
-    for n, m in enumerate(used):
-        progress.report(n / max(len(used), 1))
-        mask = cells == m
-        if not mask.any():
-            continue
-        if strategy == "walk":
-            from .walk import walk_items
+    counts = {"breaks": 0, "back_steps": 0, "rings": 0, "too_short": 0}
+    contour_cache: dict[int, Any] = {}
+    head: np.ndarray | None = np.zeros(2)
+    parities = min(pr.layers, 2)
+    by_parity: list[tuple[Section, ...]] = []
+    done, total = 0, max(len(used) * parities, 1)
+    for parity in range(parities):
+        order = [m for m in plan.order_for_layer(parity) if m in masks]
+        order += [m for m in used if m not in order]
+        sections: list[Section] = []
+        for m in order:
+            progress.report(done / total)
+            done += 1
+            mask = masks[m]
+            if strategy == "walk":
+                from .walk import walk_items
 
-            items, wstats = walk_items(
-                mask, lookahead=tp.walk_lookahead, max_back_steps=tp.walk_max_back_steps
-            )
-            breaks += wstats["breaks"]
-            back_steps += wstats["back_steps"]
-        else:
-            items, n_rings = contour_items(mask)
-            rings += n_rings
-        # Each mix starts where the previous one (in layer 0's order) ended.
-        gpaths = order_items(items, start=head)
-        if gpaths:
-            head = gpaths[-1].end
-        printed = np.zeros_like(mask)
-        for gp in gpaths:
-            printed[gp.cells[:, 0], gp.cells[:, 1]] = True
-        covered = ndimage.binary_dilation(printed, _3X3) & mask
-        excluded |= mask & ~covered
-        paths = tuple(_to_mm(gp, pitch, plan.height_mm) for gp in gpaths)
-        if paths:
-            section_paths[m] = paths
+                items, wstats = walk_items(
+                    mask,
+                    lookahead=tp.walk_lookahead,
+                    max_back_steps=tp.walk_max_back_steps,
+                    offset=parity,
+                )
+                counts["breaks"] += wstats["breaks"] * _layers_of(parity, pr.layers)
+                counts["back_steps"] += wstats["back_steps"] * _layers_of(parity, pr.layers)
+            else:
+                if m not in contour_cache:
+                    contour_cache[m] = contour_items(mask)
+                items, n_rings = contour_cache[m]
+                if parity:
+                    items = seam_shifted(items)
+                counts["rings"] += n_rings * _layers_of(parity, pr.layers)
+            # Each mix starts where the previous one ended.
+            gpaths = order_items(items, start=head)
+            kept = [gp for gp in gpaths if not _too_short(gp, point_pitch, pr.line_width_mm)]
+            counts["too_short"] += len(gpaths) - len(kept)
+            if kept:
+                head = kept[-1].end
+            printed = np.zeros_like(mask)
+            for gp in kept:
+                printed[gp.cells[:, 0], gp.cells[:, 1]] = True
+            covered = ndimage.binary_dilation(printed, _3X3) & mask
+            excluded |= mask & ~covered
+            if kept:
+                sections.append(Section(m, _section_paths(kept, mask, pitch, plan.height_mm,
+                                                          strategy == "walk")))  # fmt: skip
+        by_parity.append(tuple(sections))
     progress.report(1.0)
 
-    if not section_paths:
+    if not any(by_parity[0]):
         raise NothingToPrint("the colour plan leaves no area large enough to print")
 
     layers = []
     z = 0.0
-    # Identical rotations are shared, so the preview sees identical sections.
-    rotations: dict[tuple[int, bytes], tuple[Path, ...]] = {}
     for i in range(pr.layers):
         h = pr.first_layer_height_mm if i == 0 else pr.layer_height_mm
         z += h
-        order = [m for m in plan.order_for_layer(i) if m in section_paths]
-        order += [m for m in section_paths if m not in order]
-        sections: list[Section] = []
-        for m in order:
-            paths = section_paths[m]
-            if sections:
-                paths = _rotate_to(paths, sections[-1].paths[-1].points[-1], rotations)
-            sections.append(Section(m, paths))
-        sections = tuple(sections)
-        layers.append(Layer(i, round(z, 6), h, sections))
+        layers.append(Layer(i, round(z, 6), h, by_parity[i % 2]))
 
     er, ec = np.nonzero(excluded)
     ex, ey = plan.cell_center_mm(er, ec)
@@ -138,10 +161,11 @@ def plan_toolpath(plan: ColorPlan, settings: Settings, progress: Progress = Prog
     stats = _stats(layers)
     stats.update(
         strategy=strategy,
-        breaks=breaks * pr.layers if strategy == "walk" else 0,
-        back_steps=back_steps * pr.layers if strategy == "walk" else 0,
-        rings=rings * pr.layers if strategy != "walk" else 0,
+        breaks=counts["breaks"] if strategy == "walk" else 0,
+        back_steps=counts["back_steps"] if strategy == "walk" else 0,
+        rings=counts["rings"] if strategy != "walk" else 0,
         points_excluded=int(excluded.sum()),
+        paths_too_short=counts["too_short"],
         grid=[rows, cols],
         seconds=round(time.perf_counter() - t0, 3),
     )
@@ -152,45 +176,74 @@ def plan_toolpath(plan: ColorPlan, settings: Settings, progress: Progress = Prog
         width_mm=float(plan.width_mm),
         height_mm=float(plan.height_mm),
         line_width_mm=float(pr.line_width_mm),
-        point_pitch_mm=pitch * 2 if strategy == "walk" else pitch,
+        point_pitch_mm=point_pitch,
         stats=stats,
     )
 
 
-def _rotate_to(
-    paths: tuple[Path, ...], prev_end: np.ndarray, cache: dict[tuple[int, bytes], tuple[Path, ...]]
-) -> tuple[Path, ...]:
-    """The section's paths run cyclically from the one best entered from ``prev_end``.
+def _layers_of(parity: int, layers: int) -> int:
+    """How many of ``layers`` layers have this parity."""
+    return (layers - parity + 1) // 2
 
-    A section is ordered once, but the mix before it changes from layer to
-    layer (odd layers reverse the order).  Starting the same cyclic sequence
-    at path ``j`` costs the jump into ``j`` and the jump from the last path to
-    the first, and saves the jump into ``j`` from ``j - 1``.
+
+def _too_short(gp: GridPath, point_pitch_mm: float, line_width_mm: float) -> bool:
+    """True when the path's deliberately extruded part would be under half a line width.
+
+    Its wipe may take :data:`~.model.MAX_WIPE_SHARE` of it; what is left
+    (a contour path of one cell step: 0.15 mm) would be a dot between a 4 mm
+    push and a 4 mm pull, not a line.
     """
-    n = len(paths)
-    if n < 2:
-        return paths
-    key = (id(paths), np.asarray(prev_end, float).tobytes())
-    if key in cache:
-        return cache[key]
-    starts = np.array([p.points[0] for p in paths])
-    ends = np.array([p.points[-1] for p in paths])
-    into = np.hypot(*(starts - prev_end).T)
-    wrap = float(np.hypot(*(starts[0] - ends[-1])))
-    saved = np.concatenate(([wrap], np.hypot(*(starts[1:] - ends[:-1]).T)))
-    cost = into + wrap - saved  # j = 0: into[0] + wrap - wrap
-    j = int(np.argmin(cost))
-    out = paths if j == 0 else paths[j:] + paths[:j]
-    cache[key] = out
-    return out
+    steps = float(gp.index[-1])
+    return steps * point_pitch_mm * (1.0 - MAX_WIPE_SHARE) < 0.5 * line_width_mm - 1e-9
 
 
-def _to_mm(gp: GridPath, pitch: float, height_mm: float) -> Path:
+def _section_paths(
+    gpaths: list[GridPath], mask: np.ndarray, pitch: float, height_mm: float, walk: bool
+) -> tuple[Path, ...]:
+    """The section's paths in mm, with their hops and (walk) flow."""
+    hop_cells = SHORT_HOP_MM / pitch
+    out = []
+    for k, gp in enumerate(gpaths):
+        hop = False
+        if k + 1 < len(gpaths):
+            a, b = gp.end, gpaths[k + 1].start
+            hop = float(np.hypot(*(b - a))) <= hop_cells and _over(mask, a, b)
+        out.append(_to_mm(gp, pitch, height_mm, walk, hop))
+    return tuple(out)
+
+
+def _over(mask: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
+    """True when the straight move ``a``→``b`` (grid units) stays over cells of ``mask``.
+
+    Sampled every half cell, each sample on its nearest cell: a hop that
+    leaves the mix's own area even for one cell must be retracted.
+    """
+    n = max(int(np.ceil(2 * float(np.hypot(*(b - a))))), 1) + 1
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    q = np.rint(a + t * (b - a)).astype(int)
+    rows, cols = mask.shape
+    inside = (q[:, 0] >= 0) & (q[:, 0] < rows) & (q[:, 1] >= 0) & (q[:, 1] < cols)
+    if not inside.all():
+        return False
+    return bool(mask[q[:, 0], q[:, 1]].all())
+
+
+def _to_mm(gp: GridPath, pitch: float, height_mm: float, walk: bool, hop: bool) -> Path:
     v = gp.verts
     pts = np.empty((len(v), 2), float)
     pts[:, 0] = (v[:, 1] + 0.5) * pitch
     pts[:, 1] = height_mm - (v[:, 0] + 0.5) * pitch
-    return Path(pts, np.asarray(gp.index, np.int64), bool(gp.closed))
+    idx = np.asarray(gp.index, np.int64)
+    flow = None
+    if walk:
+        # One subgrid cell per step: a diagonal step is √2 long, so it gets
+        # 1/√2 of the flow per mm (the volume of one point per step).
+        seg = np.hypot(*np.diff(pts, axis=0).T)
+        per_step = np.diff(idx) * 2 * pitch
+        ratio = np.minimum(per_step / np.maximum(seg, 1e-12), 1.0)
+        if (ratio < 1.0 - 1e-9).any():
+            flow = ratio
+    return Path(pts, idx, bool(gp.closed), flow=flow, hop_after=hop)
 
 
 def _stats(layers: list[Layer]) -> dict[str, Any]:

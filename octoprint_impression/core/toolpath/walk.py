@@ -33,11 +33,14 @@ it leaves 20–30 % fewer cells unprinted and needs about 15 % fewer back
 steps; breaks stay about as many (they come from the spiral closing off a lobe of
 the region, which no 5×5 window sees).
 
-Known limit: where the walk runs diagonally next to an earlier diagonal run,
-the two lines are 1/√2 line widths apart (the subgrid allows no other
-spacing for diagonals), so the walk extrudes about 25 % more line per area
-than the contour strategy on photographs.  The paper's priority (the
-diagonal ``v−1`` first) is kept as it is.
+Flow: where the walk runs diagonally next to an earlier diagonal run, the
+two lines are 1/√2 line widths apart (the subgrid allows no other spacing
+for diagonals), so a full line there would put about 40 % too much material
+down (20–25 % over a photograph).  Every step, axial or diagonal, paints one
+subgrid cell (one line width square), so the planner gives a diagonal
+segment the flow of one point per step (``Path.flow`` = 1/√2): the volume
+per painted area is one layer, whichever way the walk goes.  The paper's
+priority (the diagonal ``v−1`` first) is kept as it is.
 """
 
 from __future__ import annotations
@@ -212,7 +215,7 @@ def walk_region(
 
 
 def walk_items(
-    mask: np.ndarray, *, lookahead: bool = True, max_back_steps: int = 6
+    mask: np.ndarray, *, lookahead: bool = True, max_back_steps: int = 6, offset: int = 0
 ) -> tuple[list[Item], dict[str, int]]:
     """Walker items printing ``mask`` (cells of one mix).
 
@@ -222,15 +225,20 @@ def walk_items(
         ``bool`` array (rows, cols) on the print grid (pitch half a line).
     lookahead, max_back_steps
         See :func:`walk_region`.
+    offset
+        0 or 1: the subgrid is cells ``(2R + offset, 2C + offset)``.  The
+        planner alternates it between layers, so a layer's lines lie half a
+        line (diagonally) beside those below and its starts, ends and
+        retraction points do not pile up on theirs.
 
     Returns
     -------
     items, stats
         One reversible :class:`~.order.Item` per walk, in grid coordinates of
-        the print grid (vertices on even rows and columns, point index one
-        per subgrid step); ``stats`` sums ``breaks`` and ``back_steps``.
+        the print grid (vertices on the subgrid, point index one per subgrid
+        step); ``stats`` sums ``breaks`` and ``back_steps``.
     """
-    sub = mask[::2, ::2]
+    sub = mask[offset::2, offset::2]
     labels, n = ndimage.label(sub, np.ones((3, 3), bool))
     boxes = ndimage.find_objects(labels)
     items: list[Item] = []
@@ -247,7 +255,7 @@ def walk_items(
             for p in wk:
                 rc = np.asarray(p, np.int32) + origin
                 kept = simplify_chain(rc, tolerance=0.25)  # half a cell of the print grid
-                cells = rc * 2
+                cells = rc * 2 + offset
                 paths.append(GridPath(cells[kept].astype(float), kept, False, cells))
             items.append(_walk_item(paths))
     return items, stats
