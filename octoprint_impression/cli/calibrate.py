@@ -40,14 +40,10 @@ from ..core.calibration.ladders import (
     retraction_ladder,
     switch_ladder,
 )
-from ..core.calibration.measure import (
-    apply_measurements,
-    compare,
-    measure_photo,
-    parse_corners,
-)
+from ..core.calibration.measure import measure_photo, parse_corners
 from ..core.calibration.refit import refit_palette
 from ..core.calibration.swatches import card_layout, gamut_card, swatch_card
+from ..core.calibration.typed import apply_measurements, compare
 from ..core.config import settings_to_dict
 from ..core.fileio import atomic_output
 from ..core.image.io import load_image

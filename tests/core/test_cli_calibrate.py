@@ -13,8 +13,8 @@ from test_measure_photo import PAPER_HEX, TILT, render_photo, true_colours
 
 from octoprint_impression.cli import main
 from octoprint_impression.core import color
-from octoprint_impression.core.calibration.measure import parse_measured
 from octoprint_impression.core.calibration.swatches import card_layout
+from octoprint_impression.core.calibration.typed import parse_measured
 from octoprint_impression.core.config import Settings, settings_from_dict
 
 

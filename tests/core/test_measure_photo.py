@@ -16,16 +16,18 @@ import pytest
 
 from octoprint_impression.core import color
 from octoprint_impression.core.calibration.measure import (
-    apply_measurements,
-    compare,
     find_card,
-    lab_text,
     layout_from_dict,
     measure_photo,
     parse_corners,
-    parse_measured,
 )
 from octoprint_impression.core.calibration.swatches import card_layout
+from octoprint_impression.core.calibration.typed import (
+    apply_measurements,
+    compare,
+    lab_text,
+    parse_measured,
+)
 from octoprint_impression.core.config import Settings
 from octoprint_impression.core.errors import ConfigError, ImageError
 

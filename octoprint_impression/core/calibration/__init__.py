@@ -24,17 +24,10 @@ from __future__ import annotations
 
 from .job import CalibrationJob, calibration_gcode, save_calibration, write_calibration
 from .ladders import retraction_ladder, switch_ladder, transition_volume_mm3
-from .measure import (
-    PhotoMeasurement,
-    apply_measurements,
-    compare,
-    find_card,
-    layout_from_dict,
-    measure_photo,
-    parse_measured,
-)
+from .measure import PhotoMeasurement, find_card, layout_from_dict, measure_photo
 from .refit import RefitResult, refit_palette
 from .swatches import CardLayout, card_layout, gamut_card, swatch_card
+from .typed import apply_measurements, compare, parse_measured
 
 __all__ = [
     "CalibrationJob",

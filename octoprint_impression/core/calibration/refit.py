@@ -29,7 +29,7 @@ from .. import color
 from ..config import Inlet, Mix, PaletteParams
 from ..errors import ConfigError
 from ..palette import R_MIN, predict_lab
-from .measure import _as_lab
+from .typed import as_lab
 
 __all__ = ["RefitResult", "km_lab", "refit_palette"]
 
@@ -66,7 +66,7 @@ class RefitResult:
     ----------
     palette
         The palette with refitted inlet colours (mixes unchanged: store the
-        measurements with :func:`~.measure.apply_measurements`).
+        measurements with :func:`~.typed.apply_measurements`).
     inlets
         Per inlet: ``name``, ``before_hex``, ``after_hex``.
     mixes
@@ -145,7 +145,7 @@ def refit_palette(
     for name in names:
         if name not in by_name:
             raise ConfigError("palette.mixes", f"no mix named {name!r} in the palette")
-    target = np.array([_as_lab(measured[n], n) for n in names])
+    target = np.array([as_lab(measured[n], n) for n in names])
     ratios = np.array([by_name[n].ratios for n in names], float)
 
     typed = np.array(
