@@ -555,9 +555,23 @@ def test_slice_and_print_from_preview_tab_prints_on_the_virtual_printer(
         )
         assert started, octoprint_server.job_state()
         assert octoprint_server.job_state()["job"]["file"]["path"] == gcode
-        # printing: a second slice on this (same-device) slicer is not offered
+        # printing: "Slice & print" waits for an idle printer and says so; "Slice" stays
+        # offered (the slicer is not "same_device", so OctoPrint slices during a print)
         page.wait_for_function("(el) => el.disabled", arg=button.element_handle())
-        assert page.locator(".impression-slice-button").is_disabled()
+        title = page.locator(".impression-button-wrap", has=button).get_attribute("title")
+        assert "print is running" in title and "idle" in title, title
+        assert "Connect" not in title
+        assert "idle" in page.locator(".impression-slice-hint").inner_text()
+        page.fill("#impression_gcode_name", "during-" + gcode)
+        slice_button = page.locator(".impression-slice-button")
+        assert slice_button.is_enabled()
+        slice_button.click()
+        page.locator(".impression-slice .alert-success").wait_for(timeout=SLICE_TIMEOUT_MS)
+        assert octoprint_server.file_info("during-" + gcode) is not None
+        assert octoprint_server.job_state()["state"].startswith("Printing")  # not disturbed
+        # the file being printed cannot be sliced into (OctoPrint answers 409): said up front
+        page.fill("#impression_gcode_name", gcode)
+        assert slice_button.is_disabled()
     finally:
         octoprint_server.api("POST", "/api/job", json={"command": "cancel"})
         octoprint_server.wait_for(
@@ -567,6 +581,7 @@ def test_slice_and_print_from_preview_tab_prints_on_the_virtual_printer(
             timeout=60,
         )
         octoprint_server.api("POST", "/api/connection", json={"command": "disconnect"})
+        octoprint_server.delete_file("during-" + gcode)
 
 
 def test_dropped_image_on_preview_tab_is_uploaded_and_previewed(

@@ -451,17 +451,58 @@ $(function () {
             self.gcodeName(path ? UI.stripExtension(path) + ".gcode" : "");
         });
 
+        self.printRunning = ko.pureComputed(function () {
+            return !!(self.printerState.isPrinting() || self.printerState.isPaused());
+        });
+        // OctoPrint refuses (409) slicing into the file it is printing
+        self._targetIsPrinting = ko.pureComputed(function () {
+            if (!self.printRunning() || self.printerState.sd()) return false;
+            var target = self._gcodeTarget();
+            var path = target.folder ? target.folder + "/" + target.name : target.name;
+            return self.printerState.filepath() === path;
+        });
+
+        // Slicing while printing works: the slicer declares "same_device": False (it runs
+        // niced in a child process, slicer.py), so OctoPrint's API accepts it during a print.
         self.enableSlice = ko.pureComputed(function () {
             return (
                 self.canSlice() &&
                 !!self.selectedPath() &&
                 !self.slicing() &&
                 !!String(self.gcodeName() || "").trim() &&
-                !(self.printerState.isPrinting() || self.printerState.isPaused())
+                !self._targetIsPrinting()
             );
         });
         self.enableSliceAndPrint = ko.pureComputed(function () {
-            return self.enableSlice() && self.printerState.isReady();
+            return self.enableSlice() && !!self.printerState.isReady();
+        });
+        self.sliceTitle = ko.pureComputed(function () {
+            if (self._targetIsPrinting()) {
+                return gettext(
+                    "This file is being printed: give the G-code file another name to slice now."
+                );
+            }
+            if (self.printRunning()) {
+                return gettext(
+                    "Slicing runs beside the print; the G-code file appears in the file list."
+                );
+            }
+            return "";
+        });
+        self.sliceAndPrintTitle = ko.pureComputed(function () {
+            if (self.printRunning()) {
+                // OctoPrint has no print queue: it starts a sliced file only on an idle printer
+                return gettext(
+                    "A print is running: Slice now, then print the file from the file list once the printer is idle."
+                );
+            }
+            if (!self.printerState.isOperational()) {
+                return gettext("Connect the printer to print right after slicing.");
+            }
+            if (!self.printerState.isReady()) {
+                return gettext("The printer is busy: print right after slicing once it is ready.");
+            }
+            return gettext("Slice, then start printing the G-code file.");
         });
 
         self.sliceProgressWidth = ko.pureComputed(function () {
