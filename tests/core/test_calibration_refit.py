@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from octoprint_impression.core import color
-from octoprint_impression.core.calibration.typed import apply_measurements
 from octoprint_impression.core.calibration.refit import km_lab, refit_palette
+from octoprint_impression.core.calibration.typed import apply_measurements
 from octoprint_impression.core.config import Settings
 from octoprint_impression.core.errors import ConfigError
 from octoprint_impression.core.palette import gamut_mixes, palette_colors, predict_lab
