@@ -145,7 +145,7 @@ def gcode_figures(text: str, plan: Any, settings: Settings, tp: Any) -> dict[str
     cp = plan.cell_pitch_mm
     for i in np.flatnonzero(trav & (before < 0.5 * settings.retraction.length_mm)):
         (x0, y0), (x1, y1) = mv.start[i, :2], mv.end[i, :2]
-        n = max(int(xy[i] / (cp)) + 1, 2)
+        n = max(int(8 * xy[i] / cp) + 1, 2)
         t = np.linspace(0, 1, n)
         px = (x0 + t * (x1 - x0) - off_x) * sign
         py = y0 + t * (y1 - y0) - off_y

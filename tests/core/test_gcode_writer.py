@@ -5,7 +5,7 @@ per dialect, line by line; they were read and checked by hand.  To rewrite
 them after a deliberate change: ``IMPRESSION_REGEN_GOLDEN=1 pytest
 tests/core/test_gcode_writer.py`` and review the diff.  The other tests
 check the paper's rules on exact, hand-computed coordinates through a small
-G-code reader (:func:`read_gcode`), which the pipeline tests reuse.
+G-code reader (:func:`harness.gcode.read_gcode`).
 """
 
 from __future__ import annotations
@@ -14,8 +14,7 @@ import difflib
 import io
 import math
 import os
-import re
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from pathlib import Path as FsPath
 
 import numpy as np
@@ -23,6 +22,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from harness.gcode import Job, Move, read_gcode
 from octoprint_impression.core.config import Mix, Settings, settings_from_dict
 from octoprint_impression.core.errors import Cancelled, ConfigError, PlacementError
 from octoprint_impression.core.gcode.writer import SHORT_HOP_MM, write_gcode
@@ -33,89 +33,6 @@ from octoprint_impression.core.toolpath.model import Layer, Path, Section, Toolp
 GOLDEN = FsPath(__file__).parent / "golden"
 PITCH = 0.2
 E_PER_MM_03 = 0.4 * 0.3 / (math.pi * 0.875**2)  # first layer, 0.4 mm line, 1.75 mm filament
-
-# --------------------------------------------------------------------------- a G-code reader
-
-_WORD = re.compile(r"([A-Z])(-?\d+(?:\.\d+)?)")
-MIX_COMMAND = re.compile(r"^(T\d+|M165 .*|M567 .*|SET_MIXING_EXTRUDER .*)$")
-
-
-@dataclass
-class Move:
-    """One G0/G1 as the printer executes it (absolute XYZ, relative E)."""
-
-    line_no: int
-    command: str
-    start: tuple[float, float, float]
-    end: tuple[float, float, float]
-    e: float
-    feed_mm_min: float
-    mix: str | None  # the last mix command before this move
-    retracted_before: bool
-
-    @property
-    def xy_length(self) -> float:
-        return math.hypot(self.end[0] - self.start[0], self.end[1] - self.start[1])
-
-
-@dataclass
-class Job:
-    lines: list[str]
-    moves: list[Move] = field(default_factory=list)
-    commands: list[tuple[int, str]] = field(default_factory=list)  # non-move commands
-
-    @property
-    def extrusions(self) -> list[Move]:
-        return [m for m in self.moves if m.e > 0 and m.xy_length > 0]
-
-    @property
-    def travels(self) -> list[Move]:
-        return [m for m in self.moves if m.command == "G0" and m.xy_length > 0]
-
-    def mix_commands(self) -> list[tuple[int, str]]:
-        return [(n, c) for n, c in self.commands if MIX_COMMAND.match(c)]
-
-
-def read_gcode(text: str, retract_mm: float = 4.0) -> Job:
-    """Execute G-code the way Marlin would read it (M83, G90), keeping every move.
-
-    "Retracted" means the filament is at least half a retraction behind the
-    most it has been fed.
-    """
-    job = Job(text.splitlines())
-    x = y = z = math.nan
-    feed = math.nan
-    fed = fed_max = 0.0
-    mix = None
-    relative_e = False
-    for n, raw in enumerate(job.lines):
-        code = raw.split(";", 1)[0].strip()
-        if not code:
-            continue
-        head = code.split()[0]
-        if head in ("G0", "G1"):
-            assert relative_e, f"line {n + 1}: a move before M83"
-            words = dict(_WORD.findall(code[len(head) :]))
-            nx = float(words.get("X", x))
-            ny = float(words.get("Y", y))
-            nz = float(words.get("Z", z))
-            e = float(words.get("E", 0.0))
-            feed = float(words.get("F", feed))
-            retracted = fed_max - fed > retract_mm / 2
-            job.moves.append(Move(n, head, (x, y, z), (nx, ny, nz), e, feed, mix, retracted))
-            fed += e
-            fed_max = max(fed_max, fed)
-            x, y, z = nx, ny, nz
-        else:
-            job.commands.append((n, code))
-            if head == "M83":
-                relative_e = True
-            elif head == "G28":
-                x = y = z = math.nan
-            elif MIX_COMMAND.match(code):
-                mix = code
-    return job
-
 
 # --------------------------------------------------------------------------- small toolpaths
 
@@ -242,7 +159,9 @@ def test_early_retraction_wipes_over_the_last_15_points_of_a_path():
     # extrusion stops 15 points (3 mm) before the end ...
     assert extruding[-1].end[:2] == pytest.approx((OX + 9, OY + 2))
     assert sum(m.xy_length for m in extruding) == pytest.approx(45 * PITCH)
-    assert sum(m.e for m in extruding) == pytest.approx(45 * PITCH * E_PER_MM_03, abs=1e-5)
+    # The material of all 60 points goes out before the wipe: the melt still
+    # under pressure lays the wiped points down (the paper's premise).
+    assert sum(m.e for m in extruding) == pytest.approx(60 * PITCH * E_PER_MM_03, abs=1e-5)
     # ... and the nozzle goes on to the end retracting exactly 4 mm on the way,
     assert wiping[-1].end[:2] == pytest.approx((OX + 9, OY + 5))
     assert sum(m.xy_length for m in wiping) == pytest.approx(15 * PITCH)
@@ -473,15 +392,19 @@ def test_prime_line_is_waste_along_the_front_edge():
 
 def test_first_layer_has_its_own_speed_and_extrusion_per_mm():
     settings = _settings(print={"flow": 1.1})
-    job = read_gcode(write(sample_toolpath(), settings)[0])
+    tp = sample_toolpath()
+    job = read_gcode(write(tp, settings)[0])
     area = math.pi * 0.875**2
-    for m in job.extrusions:
-        if m.end[2] == pytest.approx(0.3) and m.end[1] > 10:
-            assert m.feed_mm_min == 20 * 60
-            assert m.e / m.xy_length == pytest.approx(0.4 * 0.3 * 1.1 / area, rel=2e-3)
-        elif m.end[2] == pytest.approx(0.5):
-            assert m.feed_mm_min == 40 * 60
-            assert m.e / m.xy_length == pytest.approx(0.4 * 0.2 * 1.1 / area, rel=2e-3)
+    for z, speed, height in ((0.3, 20, 0.3), (0.5, 40, 0.2)):
+        ext = [m for m in job.extrusions if m.end[2] == pytest.approx(z) and m.end[1] > 10]
+        assert all(m.feed_mm_min == speed * 60 for m in ext)
+        # A path extruded to its end (before the hop) at one line of material per mm ...
+        hop_path = [m for m in ext if m.end[1] == pytest.approx(OY + 1)]
+        for m in hop_path:
+            assert m.e / m.xy_length == pytest.approx(0.4 * height * 1.1 / area, rel=2e-3)
+        # ... and each layer puts down exactly its paths' volume (wiped parts included).
+        length = sum(p.length_mm for s in tp.layers[0].sections for p in s.paths)
+        assert sum(m.e for m in ext) * area == pytest.approx(length * 0.4 * height * 1.1, rel=1e-3)
 
 
 def test_mirror_and_position_move_the_painting():

@@ -558,7 +558,16 @@ class GcodeWriter:
 
         # Extrusion: the formatter rounds and carries (rounding never accumulates).
         ext = d[:split]
-        e_ext, ext_total = f.carry_e(ext * e_per_mm * (1.0 if flow is None else flow[:split]))
+        weight = np.ones(n_seg) if flow is None else flow[:n_seg]
+        amounts = ext * e_per_mm * weight[:split]
+        asked = float(amounts.sum())
+        if split < n_seg and asked > 0.0:
+            # The paper's premise: the melt under pressure keeps flowing while
+            # the filament is pulled back, and lays the wiped points down.  That
+            # melt is extruded before the wipe, so the extruding part carries
+            # the material of the whole path (one layer per painted area).
+            amounts *= 1.0 + float((d[split:] * weight[split:]).sum()) * e_per_mm / asked
+        e_ext, ext_total = f.carry_e(amounts)
 
         wipe = d[split:]
         wipe_total = float(np.cumsum(wipe)[-1]) if len(wipe) else 0.0

@@ -14,7 +14,8 @@ Per path the planner also decides what only it can know (the writer sees no
 mask): whether the travel to the next path of the section is a short hop over
 the mix's own area (:attr:`~.model.Path.hop_after`; every other travel is
 retracted), and, for the walker, the flow of diagonal segments
-(:attr:`~.model.Path.flow`).  A path whose deliberately extruded part would
+(:attr:`~.model.Path.flow`: one layer of material over the area each path
+stands for, the painted cells nearest to it).  A path whose deliberately extruded part would
 be shorter than half a line width (:func:`_too_short`) is not printed: its
 cells are excluded (the paper's black spots, "print areas too small to be
 meaningfully printed").
@@ -39,6 +40,10 @@ from .order import GridPath, order_items
 __all__ = ["plan_toolpath"]
 
 _3X3 = np.ones((3, 3), bool)
+
+#: Bounds of a path's flow scale (area it stands for over line width × length):
+#: beyond them a line would be a thread or a blob; a few tiny scraps hit them.
+FLOW_MIN, FLOW_MAX = 0.6, 1.5
 
 
 def plan_toolpath(plan: ColorPlan, settings: Settings, progress: Progress = Progress()) -> Toolpath:
@@ -133,14 +138,18 @@ def plan_toolpath(plan: ColorPlan, settings: Settings, progress: Progress = Prog
             counts["too_short"] += len(gpaths) - len(kept)
             if kept:
                 head = kept[-1].end
-            printed = np.zeros_like(mask)
-            for gp in kept:
-                printed[gp.cells[:, 0], gp.cells[:, 1]] = True
+            owner = np.full(mask.shape, -1, np.int32)
+            for k, gp in enumerate(kept):
+                owner[gp.cells[:, 0], gp.cells[:, 1]] = k
+            printed = owner >= 0
             covered = ndimage.binary_dilation(printed, _3X3) & mask
             excluded |= mask & ~covered
             if kept:
-                sections.append(Section(m, _section_paths(kept, mask, pitch, plan.height_mm,
-                                                          strategy == "walk")))  # fmt: skip
+                areas = _areas_mm2(owner, covered, len(kept), pitch)
+                paths = _section_paths(
+                    kept, areas, mask, pitch, plan.height_mm, pr.line_width_mm, strategy == "walk"
+                )
+                sections.append(Section(m, paths))
         by_parity.append(tuple(sections))
     progress.report(1.0)
 
@@ -197,10 +206,23 @@ def _too_short(gp: GridPath, point_pitch_mm: float, line_width_mm: float) -> boo
     return steps * point_pitch_mm * (1.0 - MAX_WIPE_SHARE) < 0.5 * line_width_mm - 1e-9
 
 
+def _areas_mm2(owner: np.ndarray, covered: np.ndarray, n: int, pitch: float) -> np.ndarray:
+    """Painted area each path stands for: the covered cells nearest its own cells."""
+    _, (ir, ic) = ndimage.distance_transform_edt(owner < 0, return_indices=True)
+    nearest = owner[ir, ic]
+    return np.bincount(nearest[covered], minlength=n)[:n] * pitch * pitch
+
+
 def _section_paths(
-    gpaths: list[GridPath], mask: np.ndarray, pitch: float, height_mm: float, walk: bool
+    gpaths: list[GridPath],
+    areas_mm2: np.ndarray,
+    mask: np.ndarray,
+    pitch: float,
+    height_mm: float,
+    line_width_mm: float,
+    walk: bool,
 ) -> tuple[Path, ...]:
-    """The section's paths in mm, with their hops and (walk) flow."""
+    """The section's paths in mm, with their hops and flow."""
     hop_cells = SHORT_HOP_MM / pitch
     out = []
     for k, gp in enumerate(gpaths):
@@ -208,41 +230,58 @@ def _section_paths(
         if k + 1 < len(gpaths):
             a, b = gp.end, gpaths[k + 1].start
             hop = float(np.hypot(*(b - a))) <= hop_cells and _over(mask, a, b)
-        out.append(_to_mm(gp, pitch, height_mm, walk, hop))
+        out.append(_to_mm(gp, pitch, height_mm, walk, hop, float(areas_mm2[k]), line_width_mm))
     return tuple(out)
 
 
 def _over(mask: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
     """True when the straight move ``a``→``b`` (grid units) stays over cells of ``mask``.
 
-    Sampled every half cell, each sample on its nearest cell: a hop that
-    leaves the mix's own area even for one cell must be retracted.
+    Sampled every quarter cell, each sample with a margin of a tenth of a
+    cell (rounding of the written coordinates): a hop that leaves the mix's
+    own area even for one cell must be retracted.
     """
-    n = max(int(np.ceil(2 * float(np.hypot(*(b - a))))), 1) + 1
+    n = max(int(np.ceil(4 * float(np.hypot(*(b - a))))), 1) + 1
     t = np.linspace(0.0, 1.0, n)[:, None]
-    q = np.rint(a + t * (b - a)).astype(int)
+    pts = a + t * (b - a)
     rows, cols = mask.shape
-    inside = (q[:, 0] >= 0) & (q[:, 0] < rows) & (q[:, 1] >= 0) & (q[:, 1] < cols)
-    if not inside.all():
-        return False
-    return bool(mask[q[:, 0], q[:, 1]].all())
+    for dr, dc in ((-0.1, -0.1), (-0.1, 0.1), (0.1, -0.1), (0.1, 0.1)):
+        q = np.floor(pts + (dr + 0.5, dc + 0.5)).astype(int)
+        inside = (q[:, 0] >= 0) & (q[:, 0] < rows) & (q[:, 1] >= 0) & (q[:, 1] < cols)
+        if not inside.all() or not mask[q[:, 0], q[:, 1]].all():
+            return False
+    return True
 
 
-def _to_mm(gp: GridPath, pitch: float, height_mm: float, walk: bool, hop: bool) -> Path:
+def _to_mm(
+    gp: GridPath,
+    pitch: float,
+    height_mm: float,
+    walk: bool,
+    hop: bool,
+    area_mm2: float,
+    line_width_mm: float,
+) -> Path:
     v = gp.verts
     pts = np.empty((len(v), 2), float)
     pts[:, 0] = (v[:, 1] + 0.5) * pitch
     pts[:, 1] = height_mm - (v[:, 0] + 0.5) * pitch
     idx = np.asarray(gp.index, np.int64)
-    flow = None
+    seg = np.hypot(*np.diff(pts, axis=0).T)
+    flow = np.ones(len(seg))
     if walk:
         # One subgrid cell per step: a diagonal step is √2 long, so it gets
         # 1/√2 of the flow per mm (the volume of one point per step).
-        seg = np.hypot(*np.diff(pts, axis=0).T)
         per_step = np.diff(idx) * 2 * pitch
-        ratio = np.minimum(per_step / np.maximum(seg, 1e-12), 1.0)
-        if (ratio < 1.0 - 1e-9).any():
-            flow = ratio
+        flow = np.minimum(per_step / np.maximum(seg, 1e-12), 1.0)
+    # One layer of material over the area the path stands for: lines that
+    # overlap (rings of a narrow region, links, strands at a neck) or leave a
+    # little bare beside them get a flow that puts the area's volume down.
+    extruded_mm2 = float((seg * flow).sum()) * line_width_mm
+    if extruded_mm2 > 0 and area_mm2 > 0:
+        flow = flow * min(max(area_mm2 / extruded_mm2, FLOW_MIN), FLOW_MAX)
+    if np.abs(flow - 1.0).max() < 1e-3:
+        flow = None
     return Path(pts, idx, bool(gp.closed), flow=flow, hop_after=hop)
 
 

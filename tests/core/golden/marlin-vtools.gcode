@@ -42,16 +42,16 @@ G0 X96 Y98 F9000
 G1 E4 F2100
 G1 X104 E0.39912 F1200
 G0 Y98.4 F9000
-G1 Y98.9 E0.02495 F1200
+G1 Y98.9 E0.03326 F1200
 T1
-G1 Y100.4 E0.07483
-G1 X98.5 E0.2744
+G1 Y100.4 E0.09978
+G1 X98.5 E0.36587
 G1 X96 E-4
 ;MIX:C+M
 ;TYPE:FILL
 G0 Y102 F9000
 G1 E4 F2100
-G1 X97.5 E0.07484 F1200
+G1 X97.5 E0.09978 F1200
 G1 X98 E-4 F262
 ;LAYER:1
 ;MIX:C+M
@@ -60,7 +60,7 @@ G0 Z0.5 F600
 G0 X96 F9000
 G1 E4 F2100
 T0
-G1 X97.5 E0.04989 F2400
+G1 X97.5 E0.06652 F2400
 G1 X98 E-4 F262
 ;MIX:C
 ;TYPE:FILL
@@ -68,8 +68,8 @@ G0 X96 Y98 F9000
 G1 E4 F2100
 G1 X104 E0.26608 F2400
 G0 Y98.4 F9000
-G1 Y100.4 E0.06652 F2400
-G1 X98.5 E0.18293
+G1 Y100.4 E0.08869 F2400
+G1 X98.5 E0.24391
 G1 X96 E-4 F1312
 ;park and cool
 G0 Z10.5 F600
@@ -79,8 +79,8 @@ M140 S0 ; bed off
 M107 ; fan off
 M84 ; motors off
 ;estimated printing time (s): 10
-;filament used (mm): 9.4
-;filament used (mm) Cyan: 9.2
-;filament used (mm) Magenta: 0.2
+;filament used (mm): 9.6
+;filament used (mm) Cyan: 9.4
+;filament used (mm) Magenta: 0.3
 ;filament used (mm) Yellow: 0.0
 ;mix switches: 2, retractions: 5

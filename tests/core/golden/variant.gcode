@@ -36,10 +36,10 @@ G0 X54 Y58 F9000
 G0 Z0.3 F600
 G1 X46 E0.39912 F1200
 G0 Y58.4 F9000
-G1 Y60.4 E0.09978 F1200
-G1 X47.3 E0.06486
+G1 Y60.4 E0.13304 F1200
+G1 X47.3 E0.08648
 T1
-G1 X51.5 E0.20954
+G1 X51.5 E0.27938
 G1 X54 E-4
 ;MIX:C+M
 ;TYPE:FILL
@@ -47,7 +47,7 @@ G0 Z0.7 F600
 G0 Y62 F9000
 G0 Z0.3 F600
 G1 E4 F2100
-G1 X52.5 E0.07483 F1200
+G1 X52.5 E0.09978 F1200
 G1 X52 E-4 F262
 ;LAYER:1
 ;MIX:C+M
@@ -57,7 +57,7 @@ G0 X54 F9000
 G0 Z0.5 F600
 G1 E4 F2100
 T0
-G1 X52.5 E0.04989 F2400
+G1 X52.5 E0.06652 F2400
 G1 X52 E-4 F262
 ;MIX:C
 ;TYPE:FILL
@@ -65,10 +65,10 @@ G0 Z0.9 F600
 G0 X54 Y58 F9000
 G0 Z0.5 F600
 G1 E4 F2100
-G1 X46 E0.26608 F2400
+G1 X46 E0.26609 F2400
 G0 Y58.4 F9000
-G1 Y60.4 E0.06652 F2400
-G1 X51.5 E0.18294
+G1 Y60.4 E0.08869 F2400
+G1 X51.5 E0.24391
 G1 X54 E-4 F1312
 ;park and cool
 G0 Z10.5 F600
@@ -78,8 +78,8 @@ M140 S0 ; bed off
 M117 done at 205/0
 M84
 ;estimated printing time (s): 6
-;filament used (mm): 1.4
-;filament used (mm) Cyan: 1.3
-;filament used (mm) Magenta: 0.1
+;filament used (mm): 1.7
+;filament used (mm) Cyan: 1.5
+;filament used (mm) Magenta: 0.2
 ;filament used (mm) Yellow: 0.0
 ;mix switches: 2, retractions: 4
