@@ -7,5 +7,5 @@ from __future__ import annotations
 
 import importlib
 
-for _name in ("plan", "convert", "simulate", "calibrate", "suggest"):
+for _name in ("plan", "convert", "simulate", "calibrate", "mix", "suggest"):
     importlib.import_module(f"{__package__}.{_name}")

@@ -3,20 +3,12 @@
 Mixing model
 ------------
 A mix without a measured colour gets a colour *predicted* from its inlets'
-filament colours with the single-constant **Kubelka–Munk** model, applied per
-channel of linear-light sRGB (a coarse stand-in for a reflectance spectrum):
-
-* each filament's reflectance ``R`` (its sRGB colour, linearised, floored at
-  :data:`R_MIN` so that a channel at 0 stays finite) becomes the absorption /
-  scattering ratio ``K/S = (1 - R)**2 / (2 R)``;
-* the mix's ``K/S`` is the ratio-weighted sum of its filaments' ``K/S``;
-* ``R = 1 + K/S - sqrt((K/S)**2 + 2 K/S)`` turns it back into reflectance.
-
-This is subtractive: cyan and yellow give green, and every blend is darker
-than the average of its parts, as molten filaments are (an sRGB average would
-give a washed-out grey-blue for C+Y).  It knows nothing about translucency or
-the "stripey toothpaste" of a passive mixing chamber, so a **measured colour
-(sRGB hex or CIELAB) always wins** over the prediction.
+filament colours by :mod:`.mixing` (Kubelka–Munk on reflectance spectra
+recovered from the filament colours, with a surface term; its constants and
+its measured error are there and in ``benchmarks/bench_mixing.py``).  The
+prediction knows nothing about the user's hotend, so a **measured colour
+(sRGB hex or CIELAB) always wins** over it, and a swatch card refits the
+model's inputs (:mod:`.calibration.refit`).
 """
 
 from __future__ import annotations
@@ -26,37 +18,33 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from . import color
+from . import color, mixing
 from .config import Mix, PaletteParams, parse_color
 from .plan import PlanMix
 
 __all__ = ["R_MIN", "gamut_mixes", "mix_lab", "palette_colors", "plan_mixes", "predict_lab"]
 
-#: Lowest linear reflectance a filament channel is taken to have: real
-#: pigments never absorb all light, and K/S of 0 would be infinite.
+#: Lowest linear reflectance of the previous per-channel model (kept for
+#: callers that import it; :mod:`.mixing` has its own floor).
 R_MIN = 1e-4
 
 
-def _ks(reflectance: np.ndarray) -> np.ndarray:
-    r = np.clip(reflectance, R_MIN, 1.0)
-    return (1.0 - r) ** 2 / (2.0 * r)
-
-
-def _reflectance(ks: np.ndarray) -> np.ndarray:
-    return 1.0 + ks - np.sqrt(ks * ks + 2.0 * ks)
-
-
-def _inlet_ks(palette: PaletteParams) -> np.ndarray:
-    """K/S per inlet and linear RGB channel, shape (inlets, 3)."""
-    rgb = np.array([color.hex_to_rgb(inlet.color) for inlet in palette.inlets])
-    return _ks(color.srgb_to_linear(rgb))
+def _inlet_hexes(palette: PaletteParams) -> tuple[str, ...]:
+    return tuple(inlet.color for inlet in palette.inlets)
 
 
 def _predict_lab_many(palette: PaletteParams, ratios: np.ndarray) -> np.ndarray:
+    """CIELAB ``(mixes, 3)`` for ``ratios`` ``(mixes, inlets)`` (any scale, rows > 0).
+
+    The inlets' spectra are prepared once per set of inlet colours (cached in
+    :mod:`.mixing`), so this is a few matrix products however many mixes.
+    """
     weights = np.asarray(ratios, dtype=np.float64)
-    weights = weights / weights.sum(axis=-1, keepdims=True)
-    linear = _reflectance(weights @ _inlet_ks(palette))
-    return color.srgb_to_lab(color.linear_to_srgb(linear))
+    if weights.ndim == 1:
+        weights = weights[None]
+    if len(weights) == 0:
+        return np.zeros((0, 3))
+    return mixing.predict_lab(_inlet_hexes(palette), weights)
 
 
 def predict_lab(palette: PaletteParams, ratios: Sequence[float]) -> tuple[float, float, float]:
@@ -100,8 +88,8 @@ def mix_lab(palette: PaletteParams, mix: Mix) -> tuple[tuple[float, float, float
 def plan_mixes(palette: PaletteParams, mixes: Sequence[Mix]) -> tuple[PlanMix, ...]:
     """PlanMixes for any list of mixes of this palette's inlets (vectorised).
 
-    A measured colour wins; the others are predicted in one pass of the
-    Kubelka–Munk model of the module docstring.
+    A measured colour wins; the others are predicted in one pass of
+    :mod:`.mixing`.
     """
     labs = np.zeros((len(mixes), 3))
     measured = np.zeros(len(mixes), bool)
@@ -127,8 +115,7 @@ def plan_mixes(palette: PaletteParams, mixes: Sequence[Mix]) -> tuple[PlanMix, .
 def palette_colors(palette: PaletteParams) -> tuple[PlanMix, ...]:
     """Every mix of the palette with the colour the plan assumes it prints.
 
-    A measured colour wins; otherwise the Kubelka–Munk prediction of the
-    module docstring is used.
+    A measured colour wins; otherwise the prediction of :mod:`.mixing`.
     """
     return plan_mixes(palette, palette.mixes)
 

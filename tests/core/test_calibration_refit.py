@@ -1,36 +1,39 @@
 """The mixing model refitted to a measured swatch card predicts the other mixes better.
 
 The "printer" here is not our model: its filaments print other colours than
-the ones typed into the palette, and a fifth of its mixing is additive (the
-stripes of a passive chamber average reflectances), which Kubelka–Munk alone
-cannot reproduce.  The six squares of the paper's card are "measured" from it
+the ones typed into the palette, and its mixing law has other constants than
+the plugin's (a third of it additive, the stripes of a passive chamber, and
+every filament scattering alike), which a refit of the inlet colours cannot
+reproduce exactly.  The six squares of the paper's card are "measured" from it
 (with noise); the mixes of a 0.25 ratio grid that are not on the card are
 held out.
 """
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from octoprint_impression.core import color
-from octoprint_impression.core.calibration.refit import km_lab, refit_palette
+from octoprint_impression.core.calibration.refit import km_lab, model_lab, refit_palette
 from octoprint_impression.core.calibration.typed import apply_measurements
 from octoprint_impression.core.config import Settings
 from octoprint_impression.core.errors import ConfigError
+from octoprint_impression.core.mixing import DEFAULT_MODEL, predict_lab_linear
 from octoprint_impression.core.palette import gamut_mixes, palette_colors, predict_lab
 
 TRUE_INLETS = ["#1a88c0", "#c8206a", "#f2cc30"]
-ADDITIVE_SHARE = 0.2
+ADDITIVE_SHARE = 0.35
+
+
+PRINTER = dataclasses.replace(DEFAULT_MODEL, additive_share=ADDITIVE_SHARE, scatter_power=0.0)
 
 
 def printed_lab(ratios) -> np.ndarray:
     true_lin = np.array([color.srgb_to_linear(np.array(color.hex_to_rgb(h))) for h in TRUE_INLETS])
-    r = np.asarray(ratios, float)
-    r = r / r.sum(axis=1, keepdims=True)
-    km_lin = color.srgb_to_linear(color.lab_to_srgb(km_lab(true_lin, r)))
-    lin = (1 - ADDITIVE_SHARE) * km_lin + ADDITIVE_SHARE * (r @ true_lin)
-    return color.srgb_to_lab(color.linear_to_srgb(lin))
+    return predict_lab_linear(true_lin, np.asarray(ratios, float), PRINTER)
 
 
 @pytest.fixture(scope="module")
@@ -41,15 +44,16 @@ def card():
     return palette, {m.name: tuple(v) for m, v in zip(palette.mixes, lab)}
 
 
-def test_km_lab_is_the_palettes_model():
+def test_model_lab_is_the_palettes_model():
     palette = Settings().palette
     lin = np.array(
         [color.srgb_to_linear(np.array(color.hex_to_rgb(i.color))) for i in palette.inlets]
     )
     mixes = gamut_mixes(palette, 0.25)
-    ours = km_lab(lin, np.array([m.ratios for m in mixes]))
+    ours = model_lab(lin, np.array([m.ratios for m in mixes]))
     theirs = np.array([predict_lab(palette, m.ratios) for m in mixes])
-    assert np.abs(ours - theirs).max() < 1e-9
+    assert np.abs(ours - theirs).max() < 1e-6
+    assert km_lab is model_lab  # the old name still works
 
 
 def test_refit_lowers_the_error_on_held_out_mixes(card):
@@ -65,7 +69,7 @@ def test_refit_lowers_the_error_on_held_out_mixes(card):
     after = color.delta_e00(np.array([predict_lab(result.palette, m.ratios) for m in held]), truth)
     print(f"held-out ΔE00 mean {before.mean():.2f} -> {after.mean():.2f}, "
           f"max {before.max():.2f} -> {after.max():.2f}")  # fmt: skip
-    assert after.mean() < 0.3 * before.mean()
+    assert after.mean() < 0.5 * before.mean()
     assert after.max() < before.max()
     # And on the card itself.
     assert result.mean_after < 0.5 * result.mean_before

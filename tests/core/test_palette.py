@@ -31,14 +31,18 @@ def test_pure_inlet_prints_its_filament_colour():
         assert color.lab_to_hex(lab) == inlet.color
 
 
-def test_mixing_is_subtractive_not_an_srgb_average():
+def test_mixing_is_subtractive_not_an_average_of_light():
     palette = PaletteParams()
     cy = predict_lab(palette, (0.5, 0.0, 0.5))
     cyan, yellow = (color.hex_to_rgb(i.color) for i in (palette.inlets[0], palette.inlets[2]))
-    average = color.srgb_to_lab((np.array(cyan) + np.array(yellow)) / 2)
+    # Averaging light (linear RGB) is what a fine dither would show.
+    light = color.linear_to_srgb(
+        (color.srgb_to_linear(np.array(cyan)) + color.srgb_to_linear(np.array(yellow))) / 2
+    )
+    average = color.srgb_to_lab(light)
     assert 100 < _hue_deg(cy) < 160  # cyan + yellow is green
-    assert cy[0] < average[0]  # and darker than the average of the two
-    assert float(color.delta_e00(cy, average)) > 10
+    assert cy[0] < average[0] - 5  # and clearly darker than averaged light
+    assert np.hypot(cy[1], cy[2]) > np.hypot(average[1], average[2])  # and more saturated
     my = predict_lab(palette, (0.0, 0.5, 0.5))
     assert _hue_deg(my) < 60 or _hue_deg(my) > 340  # magenta + yellow is red
 

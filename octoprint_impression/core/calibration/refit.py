@@ -28,19 +28,20 @@ from scipy.optimize import least_squares
 from .. import color
 from ..config import Inlet, Mix, PaletteParams
 from ..errors import ConfigError
-from ..palette import R_MIN, predict_lab
+from ..mixing import DEFAULT_MODEL, predict_lab_linear
+from ..palette import predict_lab
 from .typed import as_lab
 
-__all__ = ["RefitResult", "km_lab", "refit_palette"]
+__all__ = ["RefitResult", "km_lab", "model_lab", "refit_palette"]
 
 
-def km_lab(inlet_linear: np.ndarray, ratios: np.ndarray) -> np.ndarray:
-    """CIELAB of mixes from inlet reflectances, the model of :mod:`..palette`.
+def model_lab(inlet_linear: np.ndarray, ratios: np.ndarray) -> np.ndarray:
+    """CIELAB of mixes from inlet colours, the model of :mod:`..palette`.
 
     Parameters
     ----------
     inlet_linear
-        ``(inlets, 3)`` linear-RGB reflectance of each inlet.
+        ``(inlets, 3)`` linear-light sRGB of each inlet's filament.
     ratios
         ``(mixes, inlets)``, any scale.
 
@@ -49,13 +50,11 @@ def km_lab(inlet_linear: np.ndarray, ratios: np.ndarray) -> np.ndarray:
     numpy.ndarray
         ``(mixes, 3)`` CIELAB.
     """
-    r = np.clip(inlet_linear, R_MIN, 1.0)
-    ks = (1.0 - r) ** 2 / (2.0 * r)
-    w = np.asarray(ratios, float)
-    w = w / w.sum(axis=1, keepdims=True)
-    mix_ks = w @ ks
-    lin = 1.0 + mix_ks - np.sqrt(mix_ks * mix_ks + 2.0 * mix_ks)
-    return color.srgb_to_lab(color.linear_to_srgb(lin))
+    return predict_lab_linear(inlet_linear, ratios, DEFAULT_MODEL)
+
+
+#: The previous name of :func:`model_lab` (it is no longer per-channel Kubelka–Munk).
+km_lab = model_lab
 
 
 @dataclass(frozen=True)
@@ -92,14 +91,21 @@ class RefitResult:
         }
 
 
+# The fit moves each inlet's linear RGB within (_LO, 1): a filament reflects
+# at least a little in every channel, and a logistic keeps the bounds.
+_LO = 1e-3
+#: ΔE00 below which a refitted inlet colour counts as unchanged.
+_UNMOVED_DE00 = 0.5
+
+
 def _to_params(linear: np.ndarray) -> np.ndarray:
     # Not at the very ends: a saturated logistic has no slope to climb out of.
-    u = np.clip((linear - R_MIN) / (1.0 - R_MIN), 1e-3, 1 - 1e-3)
+    u = np.clip((linear - _LO) / (1.0 - _LO), 1e-3, 1 - 1e-3)
     return np.log(u / (1.0 - u))
 
 
 def _from_params(theta: np.ndarray) -> np.ndarray:
-    return R_MIN + (1.0 - R_MIN) / (1.0 + np.exp(-theta))
+    return _LO + (1.0 - _LO) / (1.0 + np.exp(-theta))
 
 
 def refit_palette(
@@ -159,14 +165,19 @@ def refit_palette(
 
     def residuals(theta: np.ndarray) -> np.ndarray:
         lin = _from_params(theta.reshape(shape))
-        lab = km_lab(lin, ratios)
+        lab = model_lab(lin, ratios)
         # The prior is on each inlet's own colour, in CIELAB like the data.
-        prior = km_lab(lin, pure) - typed_lab
+        prior = model_lab(lin, pure) - typed_lab
         return np.concatenate([(lab - target).ravel(), prior_weight * prior.ravel()])
 
     fit = least_squares(residuals, theta0, method="trf", x_scale=1.0, max_nfev=400)
     fitted = _from_params(fit.x.reshape(shape))
     hexes = [color.rgb_to_hex(color.linear_to_srgb(lin)) for lin in fitted]
+    # An inlet the measurements did not move (by less than a just-noticeable
+    # difference) keeps the colour the user typed, not a rounding of it.
+    fitted_lab = color.srgb_to_lab(np.array([color.hex_to_rgb(h) for h in hexes]))
+    moved = color.delta_e00(fitted_lab, typed_lab) >= _UNMOVED_DE00
+    hexes = [h if m else i.color for h, m, i in zip(hexes, moved, palette.inlets)]
     new_palette = dataclasses.replace(
         palette,
         inlets=tuple(Inlet(i.name, h) for i, h in zip(palette.inlets, hexes)),

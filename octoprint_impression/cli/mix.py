@@ -1,0 +1,202 @@
+"""``mix``: what the mixing model predicts a mix of filaments prints.
+
+``python -m octoprint_impression mix predict RECIPES.jsonl -o OUT.jsonl`` reads
+one JSON object a line, each with ``combinations: [{"hex": "#rrggbb",
+"ratio": r}, …]`` (the schema of the measured filament-mix data; other keys
+are passed through), and writes the same objects with ``"predicted": {"L":
+…, "a": …, "b": …}`` (CIELAB, D65) and ``"predicted_hex"`` added.  Blank lines
+are skipped.  A bad line (not JSON, a bad hex colour, a negative or all-zero
+ratio) stops the command with ``error: line N: …`` and exit code 2, and no
+output file is written.
+
+``python -m octoprint_impression mix predict --inlet '#00a0e0' --inlet
+'#e0007a' --ratio 50 --ratio 50`` prints one prediction for a person.
+
+The model is :data:`..core.mixing.DEFAULT_MODEL`, the one the plugin uses for
+every mix without a measured colour.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+import sys
+from typing import Any
+
+import numpy as np
+
+from ..core import color, mixing
+from ..core.fileio import atomic_output
+from . import UsageError, check_input_file, check_output_file, command
+
+_HEX = re.compile(r"^#[0-9a-fA-F]{6}$")
+#: A recipes file larger than this is refused (a million recipes is ~100 MB).
+MAX_RECIPES_BYTES = 256 << 20
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("action", choices=("predict",), help="what to do (predict)")
+    parser.add_argument(
+        "recipes",
+        nargs="?",
+        metavar="RECIPES.jsonl",
+        help="one JSON object a line with combinations [{hex, ratio}, …]",
+    )
+    parser.add_argument(
+        "-o", "--output", metavar="OUT.jsonl", help="where to write the predictions (JSON lines)"
+    )
+    parser.add_argument(
+        "--inlet",
+        action="append",
+        default=[],
+        metavar="#RRGGBB",
+        help="a filament colour (repeat per filament; without RECIPES.jsonl)",
+    )
+    parser.add_argument(
+        "--ratio",
+        action="append",
+        default=[],
+        type=str,
+        metavar="R",
+        help="its share, any scale (one per --inlet, in the same order)",
+    )
+
+
+def _check_hex(value: Any, where: str) -> str:
+    if not isinstance(value, str) or not _HEX.match(value.strip()):
+        raise UsageError(f"{where}: {value!r} is not a hex colour #rrggbb")
+    return value.strip().lower()
+
+
+def _check_ratio(value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise UsageError(f"{where}: ratio {value!r} is not a number")
+    r = float(value)
+    if not math.isfinite(r) or r < 0:
+        raise UsageError(f"{where}: ratio {value!r} must be a finite number >= 0")
+    return r
+
+
+def _recipe(obj: Any, where: str) -> tuple[tuple[str, ...], tuple[float, ...]]:
+    """The hexes and ratios of one recipe object, or UsageError."""
+    if not isinstance(obj, dict):
+        raise UsageError(f"{where}: expected a JSON object")
+    combos = obj.get("combinations")
+    if not isinstance(combos, list) or not combos:
+        raise UsageError(f"{where}: 'combinations' must be a non-empty list")
+    hexes, ratios = [], []
+    for j, c in enumerate(combos):
+        if not isinstance(c, dict):
+            raise UsageError(f"{where}: combinations[{j}] must be an object with hex and ratio")
+        hexes.append(_check_hex(c.get("hex"), f"{where}: combinations[{j}]"))
+        ratios.append(_check_ratio(c.get("ratio"), f"{where}: combinations[{j}]"))
+    if sum(ratios) <= 0:
+        raise UsageError(f"{where}: the ratios are all zero")
+    return tuple(hexes), tuple(ratios)
+
+
+def _read_recipes(path: str) -> list[tuple[dict[str, Any], tuple[str, ...], tuple[float, ...]]]:
+    check_input_file(path)
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(MAX_RECIPES_BYTES + 1)
+    except OSError as exc:
+        raise UsageError(f"cannot read {path}: {exc.strerror or exc}") from None
+    if len(data) > MAX_RECIPES_BYTES:
+        raise UsageError(f"{path} is larger than {MAX_RECIPES_BYTES >> 20} MB")
+    out = []
+    for n, raw in enumerate(data.split(b"\n"), start=1):
+        where = f"line {n}"
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError:
+            raise UsageError(f"{where}: not UTF-8 text") from None
+        if not text.strip():
+            continue
+        try:
+            obj = json.loads(text)
+        except ValueError as exc:
+            raise UsageError(f"{where}: not JSON ({exc.msg})") from None
+        hexes, ratios = _recipe(obj, where)
+        out.append((obj, hexes, ratios))
+    if not out:
+        raise UsageError(f"{path} holds no recipe")
+    return out
+
+
+def predict_recipes(
+    recipes: list[tuple[tuple[str, ...], tuple[float, ...]]],
+) -> np.ndarray:
+    """CIELAB ``(n, 3)`` for ``(hexes, ratios)`` recipes, batched per set of filaments."""
+    out = np.zeros((len(recipes), 3))
+    groups: dict[tuple[str, ...], list[int]] = {}
+    for i, (hexes, _r) in enumerate(recipes):
+        groups.setdefault(hexes, []).append(i)
+    for hexes, rows in groups.items():
+        ratios = np.array([recipes[i][1] for i in rows], dtype=np.float64)
+        out[rows] = mixing.predict_lab(hexes, ratios)
+    return out
+
+
+def _with_prediction(obj: dict[str, Any], lab: np.ndarray) -> dict[str, Any]:
+    return {
+        **obj,
+        "predicted": {k: round(float(v), 2) for k, v in zip("Lab", lab)},
+        "predicted_hex": color.lab_to_hex(lab),
+    }
+
+
+def _one(args: argparse.Namespace) -> int:
+    if len(args.inlet) < 1:
+        raise UsageError("give RECIPES.jsonl or at least one --inlet")
+    if len(args.ratio) != len(args.inlet):
+        raise UsageError(f"{len(args.inlet)} --inlet but {len(args.ratio)} --ratio: one each")
+    hexes = tuple(_check_hex(h, f"--inlet {i + 1}") for i, h in enumerate(args.inlet))
+    ratios = []
+    for i, text in enumerate(args.ratio):
+        try:
+            value = float(text)
+        except ValueError:
+            raise UsageError(f"--ratio {i + 1}: {text!r} is not a number") from None
+        ratios.append(_check_ratio(value, f"--ratio {i + 1}"))
+    if sum(ratios) <= 0:
+        raise UsageError("the ratios are all zero")
+    lab = predict_recipes([(hexes, tuple(ratios))])[0]
+    total = sum(ratios)
+    parts = " + ".join(f"{100 * r / total:.0f} % {h}" for h, r in zip(hexes, ratios) if r)
+    sys.stdout.write(
+        f"{parts}: predicted {color.lab_to_hex(lab)} "
+        f"(L {lab[0]:.1f}, a {lab[1]:.1f}, b {lab[2]:.1f})\n"
+    )
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.recipes is None:
+        if args.output:
+            raise UsageError("-o needs RECIPES.jsonl")
+        return _one(args)
+    if args.inlet or args.ratio:
+        raise UsageError("give either RECIPES.jsonl or --inlet/--ratio, not both")
+    check_output_file(args.output)
+    recipes = _read_recipes(args.recipes)
+    labs = predict_recipes([(h, r) for _o, h, r in recipes])
+    lines = [
+        json.dumps(_with_prediction(obj, lab), ensure_ascii=False) + "\n"
+        for (obj, _h, _r), lab in zip(recipes, labs)
+    ]
+    if args.output:
+        try:
+            with atomic_output(args.output, "w") as fh:
+                fh.writelines(lines)
+        except OSError as exc:
+            raise UsageError(f"cannot write {args.output}: {exc.strerror or exc}") from None
+        sys.stdout.write(f"{len(lines)} predictions written to {args.output}\n")
+    else:
+        sys.stdout.writelines(lines)
+    return 0
+
+
+command("mix", "predict the colour of filament mixes with the mixing model")(sys.modules[__name__])

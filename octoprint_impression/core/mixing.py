@@ -1,0 +1,388 @@
+"""What a mix of filaments looks like: the mixing model, in one place.
+
+Every colour decision of the plugin (the palette's swatches, the mixes "auto"
+picks, the mapping, the colour order, the predicted print, the refit after a
+swatch card) asks this module what a mix of inlets at some ratios prints.
+
+Model in use (:data:`DEFAULT_MODEL`)
+------------------------------------
+**Kubelka–Munk on reflectance spectra, with a Saunderson surface term and a
+share of plain averaging**, all from the filament colours the user typed:
+
+1. Each filament's sRGB colour becomes a plausible reflectance spectrum
+   (colour-science's :func:`colour.recovery.XYZ_to_sd_Otsu2018`, a basis
+   fitted to measured reflectances, 380–730 nm in 10 nm steps, a few
+   milliseconds a colour and cached per colour).
+2. The Saunderson correction removes the surface: a plastic reflects a few
+   percent of the light at its surface whatever is inside (``k1``, 4 % for a
+   refractive index of about 1.5) and reflects part of the light coming out
+   back in (``k2``), so the body's own reflectance ``R∞`` is darker and more
+   saturated than what a colorimeter sees, and no mix is ever black.
+3. Kubelka–Munk mixes the bodies: ``K/S = (1 − R∞)² / (2 R∞)`` per
+   wavelength, the mix's ``K/S`` is the ratio-weighted sum.
+4. A share of the result is the ratio-weighted average of the filaments'
+   reflectances instead: a passive mixing chamber leaves stripes, and the data
+   it was fitted to are layer-interleaved prints, both of which average light
+   rather than pigment.
+5. The spectrum becomes CIE XYZ (CIE 1931 2°, D65) and CIELAB.  A correction
+   linear in the ratios makes every pure inlet print exactly its own colour
+   (the recovered spectrum and the clipping of the surface term can move it a
+   little), without a jump anywhere on a ratio ramp.
+
+Its global constants (:class:`MixingModel`) were fitted to the measured
+filament mixes of ``benchmarks/bench_mixing.py`` (there are no per-filament
+constants: the user's filaments are in no data set), which also compares the
+other families that :class:`MixingModel` can express (linear-RGB averaging,
+Yule–Nielsen in linear RGB, single-constant Kubelka–Munk per linear-RGB
+channel, the previous model) by cross-validation that leaves whole filaments
+out.  A measured colour always wins over any prediction
+(:func:`..palette.mix_lab`), and the swatch-card refit
+(:mod:`.calibration.refit`) adjusts the inputs of this same model.
+
+Predicting many mixes is one matrix product per step: the per-inlet spectra
+and ``K/S`` are computed once per set of inlet colours (:func:`prepare`).
+"""
+
+from __future__ import annotations
+
+import functools
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import color
+
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")
+    import colour
+
+__all__ = [
+    "DEFAULT_MODEL",
+    "FAMILIES",
+    "MixingModel",
+    "PreparedInlets",
+    "predict_lab",
+    "predict_lab_linear",
+    "prepare",
+]
+
+#: Mixing rules a :class:`MixingModel` can name.
+FAMILIES = ("linear", "yule-nielsen", "kubelka-munk")
+#: How a filament's colour becomes the vector that is mixed.
+REPRESENTATIONS = ("linear-rgb", "otsu2018", "mallett2019", "smits1999", "meng2015")
+
+# Lowest body reflectance: K/S of a channel at 0 would be infinite.
+_R_FLOOR = 1e-4
+
+
+@dataclass(frozen=True)
+class MixingModel:
+    """One mixing model: a rule, the space it mixes in, and its global constants.
+
+    Attributes
+    ----------
+    family
+        ``"linear"`` (average reflectances), ``"yule-nielsen"`` (average
+        ``R**(1/yn_n)``) or ``"kubelka-munk"`` (add ``K/S``).
+    representation
+        ``"linear-rgb"`` (three channels of linear-light sRGB) or a spectral
+        recovery from colour-science: ``"otsu2018"``, ``"mallett2019"``,
+        ``"smits1999"``, ``"meng2015"`` (slow: about 2 s a colour).
+    yn_n
+        Yule–Nielsen exponent (1 is linear averaging).
+    surface_k1, surface_k2
+        Saunderson's external and internal surface reflectances
+        (Kubelka–Munk only; 0 and 0 switch the surface term off).
+    additive_share
+        Share of the reflectance that is a plain ratio-weighted average
+        (stripes, layers) rather than pigment mixing.
+    scatter_power
+        Two-constant Kubelka–Munk: a filament's scattering is taken as its
+        luminance ``Y ** scatter_power`` (0 gives the single-constant model in
+        which every filament scatters alike).
+    floor
+        Lowest body reflectance (a black channel's ``K/S`` stays finite).
+    ratio_power
+        Kubelka–Munk mixes ``ratio ** ratio_power`` (renormalised) instead
+        of the ratios: above 1 a small share of a strong colourant tints
+        less, so a ramp starts smoothly instead of with the steep first step
+        of plain Kubelka–Munk.
+    match_inlets
+        Add the correction, linear in the ratios, that makes pure inlets
+        print exactly their own colour.
+    """
+
+    family: str = "kubelka-munk"
+    representation: str = "otsu2018"
+    yn_n: float = 1.0
+    surface_k1: float = 0.04
+    surface_k2: float = 0.6
+    additive_share: float = 0.0
+    scatter_power: float = 0.0
+    floor: float = _R_FLOOR
+    ratio_power: float = 1.0
+    match_inlets: bool = True
+
+    def __post_init__(self) -> None:
+        if self.family not in FAMILIES:
+            raise ValueError(f"unknown mixing family {self.family!r}")
+        if self.representation not in REPRESENTATIONS:
+            raise ValueError(f"unknown representation {self.representation!r}")
+
+
+#: The model every part of the plugin uses.  ``k1`` and ``k2`` are the
+#: textbook Saunderson values for a surface of refractive index about 1.5 (not
+#: fitted); ``scatter_power`` and ``additive_share`` are the two constants
+#: fitted to the measured mixes.  ``floor`` was chosen among 1e-4 … 3e-2 by the
+#: same cross-validation; ``ratio_power`` 2 is a design choice, not a fit: the
+#: data hold no mix below 25 %, and plain Kubelka–Munk (1) changes colour by
+#: up to 29 ΔE00 in the first 5 % of a C/M/Y ramp, 2 by at most 13, for 0.5
+#: ΔE00 of median error (benchmarks/bench_mixing.py: leave-one-filament-out
+#: median ΔE00 5.2, p95 13.9 on all mixes; 4.7 / 13.4 with 1).
+DEFAULT_MODEL = MixingModel(
+    family="kubelka-munk",
+    representation="otsu2018",
+    surface_k1=0.04,
+    surface_k2=0.6,
+    scatter_power=0.204,
+    additive_share=0.168,
+    floor=0.01,
+    ratio_power=2.0,
+)
+
+
+# --------------------------------------------------------------------------- spectra
+
+
+@functools.lru_cache(maxsize=8)
+def _xyz_matrix(representation: str) -> np.ndarray:
+    """``(W, 3)``: reflectance vector -> CIE XYZ with Y of a perfect white = 1."""
+    if representation == "linear-rgb":
+        return np.asarray(color._RGB_TO_XYZ).T.copy()
+    shape = _shape(representation)
+    cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"].copy().align(shape)
+    illuminant = colour.SDS_ILLUMINANTS["D65"].copy().align(shape)
+    m = cmfs.values * illuminant.values[:, None]
+    return m / m[:, 1].sum()
+
+
+def _shape(representation: str) -> colour.SpectralShape:
+    from colour import recovery
+
+    if representation == "otsu2018":
+        return recovery.SPECTRAL_SHAPE_OTSU2018
+    if representation == "mallett2019":
+        return recovery.SPECTRAL_SHAPE_sRGB_MALLETT2019
+    return colour.SpectralShape(380, 730, 10)
+
+
+def _recover(linear: np.ndarray, representation: str) -> np.ndarray:
+    """A reflectance vector whose colour is ``linear`` (linear-light sRGB)."""
+    if representation == "linear-rgb":
+        out = np.asarray(linear, dtype=np.float64)
+    else:
+        from colour import recovery
+
+        xyz = linear @ np.asarray(color._RGB_TO_XYZ).T
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            if representation == "otsu2018":
+                sd = recovery.XYZ_to_sd_Otsu2018(xyz)
+            elif representation == "mallett2019":
+                sd = recovery.RGB_to_sd_Mallett2019(linear)
+            elif representation == "smits1999":
+                # Smits' primaries are defined on linear RGB.
+                sd = recovery.RGB_to_sd_Smits1999(linear)
+            else:
+                sd = recovery.XYZ_to_sd_Meng2015(xyz)
+        out = sd.copy().align(_shape(representation)).values
+    return np.clip(np.asarray(out, dtype=np.float64), 0.0, 1.0)
+
+
+@functools.lru_cache(maxsize=4096)
+def _reflectance(hex_color: str, representation: str) -> np.ndarray:
+    """A filament colour's reflectance vector (cached per colour: recovery is the slow part)."""
+    linear = color.srgb_to_linear(np.asarray(color.hex_to_rgb(hex_color), dtype=np.float64))
+    out = _recover(linear, representation)
+    out.setflags(write=False)
+    return out
+
+
+# --------------------------------------------------------------------------- mixing
+
+
+@dataclass(frozen=True)
+class PreparedInlets:
+    """Everything about a set of inlets that does not depend on the ratios.
+
+    Attributes
+    ----------
+    model
+        The model these were prepared for.
+    reflectance
+        ``(inlets, W)`` measured-side reflectance vectors.
+    body
+        ``(inlets, W)`` what is mixed: ``K/S`` (Kubelka–Munk),
+        ``R ** (1/n)`` (Yule–Nielsen) or ``R`` (linear).
+    scatter
+        ``(inlets,)`` relative scattering (two-constant Kubelka–Munk), else ones.
+    correction_xyz
+        ``(inlets, 3)`` what each pure inlet's prediction lacks of its own
+        colour, added in proportion to the ratios.
+    """
+
+    model: MixingModel
+    reflectance: np.ndarray
+    body: np.ndarray
+    scatter: np.ndarray
+    correction_xyz: np.ndarray
+
+
+def _remove_surface(r: np.ndarray, k1: float, k2: float) -> np.ndarray:
+    """Saunderson inverted: measured reflectance -> body reflectance ``R∞``."""
+    x = r - k1
+    return x / ((1.0 - k1) * (1.0 - k2) + k2 * x)
+
+
+def _add_surface(r_body: np.ndarray, k1: float, k2: float) -> np.ndarray:
+    """Saunderson: body reflectance -> what a colorimeter sees."""
+    return k1 + (1.0 - k1) * (1.0 - k2) * r_body / (1.0 - k2 * r_body)
+
+
+def _mix(prepared: PreparedInlets, weights: np.ndarray) -> np.ndarray:
+    """Reflectance vectors ``(mixes, W)`` of normalised ``weights`` ``(mixes, inlets)``."""
+    m = prepared.model
+    average = weights @ prepared.reflectance
+    if m.family == "linear":
+        mixed = average
+    elif m.family == "yule-nielsen":
+        mixed = np.maximum(weights @ prepared.body, 0.0) ** m.yn_n
+    else:
+        ws = weights**m.ratio_power if m.ratio_power != 1.0 else weights
+        ws = ws * prepared.scatter
+        ws = ws / ws.sum(axis=-1, keepdims=True)
+        ks = ws @ prepared.body
+        body = 1.0 + ks - np.sqrt(ks * ks + 2.0 * ks)
+        mixed = _add_surface(body, m.surface_k1, m.surface_k2)
+    if m.additive_share and m.family != "linear":
+        mixed = (1.0 - m.additive_share) * mixed + m.additive_share * average
+    return mixed
+
+
+def prepare(hexes: Sequence[str], model: MixingModel = DEFAULT_MODEL) -> PreparedInlets:
+    """Per-inlet spectra and ``K/S`` for ``hexes`` under ``model`` (cached).
+
+    Parameters
+    ----------
+    hexes
+        The inlets' filament colours, ``#rrggbb``.
+    model
+        The mixing model.
+    """
+    return _prepare(tuple(h.lower() for h in hexes), model)
+
+
+@functools.lru_cache(maxsize=64)
+def _prepare(hexes: tuple[str, ...], model: MixingModel) -> PreparedInlets:
+    refl = np.array([_reflectance(h, model.representation) for h in hexes])
+    own = color.srgb_to_linear(np.array([color.hex_to_rgb(h) for h in hexes], dtype=np.float64))
+    prepared = _build(refl, own, model)
+    for a in (prepared.reflectance, prepared.body, prepared.scatter, prepared.correction_xyz):
+        a.setflags(write=False)
+    return prepared
+
+
+def _build(refl: np.ndarray, own_linear: np.ndarray, model: MixingModel) -> PreparedInlets:
+    """:class:`PreparedInlets` from reflectance vectors and the inlets' own colours."""
+    if model.family == "linear":
+        body = refl
+    elif model.family == "yule-nielsen":
+        body = refl ** (1.0 / model.yn_n)
+    else:
+        r = np.clip(_remove_surface(refl, model.surface_k1, model.surface_k2), model.floor, 1.0)
+        body = (1.0 - r) ** 2 / (2.0 * r)
+    m_xyz = _xyz_matrix(model.representation)
+    if model.scatter_power:
+        scatter = np.clip(refl @ m_xyz[:, 1], 1e-3, 1.0) ** model.scatter_power
+    else:
+        scatter = np.ones(len(refl))
+    prepared = PreparedInlets(model, refl, body, scatter, np.zeros((len(refl), 3)))
+    if model.match_inlets:
+        own_xyz = np.asarray(own_linear, dtype=np.float64) @ np.asarray(color._RGB_TO_XYZ).T
+        pure_xyz = _mix(prepared, np.eye(len(refl))) @ m_xyz
+        prepared = PreparedInlets(model, refl, body, scatter, own_xyz - pure_xyz)
+    return prepared
+
+
+def _normalise(ratios: np.ndarray) -> np.ndarray:
+    w = np.asarray(ratios, dtype=np.float64)
+    if w.ndim == 1:
+        w = w[None]
+    return w / w.sum(axis=-1, keepdims=True)
+
+
+def predict_xyz(prepared: PreparedInlets, ratios: np.ndarray) -> np.ndarray:
+    """CIE XYZ (Y of white = 1) of mixes, ``ratios`` ``(mixes, inlets)`` any scale."""
+    w = _normalise(ratios)
+    xyz = _mix(prepared, w) @ _xyz_matrix(prepared.model.representation)
+    return np.maximum(xyz + w @ prepared.correction_xyz, 0.0)
+
+
+def predict_lab_linear(
+    inlet_linear: np.ndarray, ratios: np.ndarray, model: MixingModel = DEFAULT_MODEL
+) -> np.ndarray:
+    """CIELAB of mixes from inlet colours given as linear-light sRGB floats.
+
+    The same model as :func:`predict_lab` without rounding the inlets to hex
+    colours and without the cache: what a fit of the inlet colours
+    (:mod:`.calibration.refit`) needs.
+
+    Parameters
+    ----------
+    inlet_linear
+        ``(inlets, 3)`` linear-light sRGB, 0..1.
+    ratios
+        ``(mixes, inlets)``, any scale.
+    model
+        The mixing model.
+    """
+    lin = np.clip(np.asarray(inlet_linear, dtype=np.float64), 0.0, 1.0)
+    refl = np.array([_recover_cached(tuple(row), model.representation) for row in lin])
+    return _xyz_to_lab(predict_xyz(_build(refl, lin, model), ratios))
+
+
+@functools.lru_cache(maxsize=1024)
+def _recover_cached(linear: tuple[float, ...], representation: str) -> np.ndarray:
+    # A fit moves one inlet at a time: the others' spectra come from here.
+    out = _recover(np.array(linear), representation)
+    out.setflags(write=False)
+    return out
+
+
+def _xyz_to_lab(xyz: np.ndarray) -> np.ndarray:
+    return colour.XYZ_to_Lab(xyz, illuminant=color.D65)
+
+
+def predict_lab(
+    hexes: Sequence[str], ratios: np.ndarray, model: MixingModel = DEFAULT_MODEL
+) -> np.ndarray:
+    """CIELAB (D65) the model predicts for mixes of filaments ``hexes``.
+
+    Parameters
+    ----------
+    hexes
+        The filaments' colours, ``#rrggbb``, one per inlet.
+    ratios
+        ``(mixes, inlets)`` or ``(inlets,)`` non-negative ratios, any scale,
+        each row with a positive sum.
+    model
+        The mixing model (default: the one the plugin uses).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(mixes, 3)`` CIELAB.
+    """
+    return _xyz_to_lab(predict_xyz(prepare(hexes, model), ratios))
