@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# find_python.sh X.Y: print the path of a Python X.Y interpreter, or fail saying where it looked.
+# Looks in pyenv's versions (the CI machines have them), then on PATH (Debian's pythonX.Y), then
+# asks uv (`uv python find`, then `uv python install`, which downloads a standalone build).
+set -euo pipefail
+
+want=${1:?usage: find_python.sh X.Y}
+HERE=$(cd "$(dirname "$0")" && pwd)
+REPO=$(dirname "$HERE")
+
+is_version() {  # is_version PYTHON: true when PYTHON runs and is version $want
+    [ -x "$1" ] && [ "$("$1" -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null)" = "$want" ]
+}
+
+# 1. pyenv (newest patch release of X.Y first)
+root=${PYENV_ROOT:-$HOME/.pyenv}
+if [ -d "$root/versions" ]; then
+    for dir in $(ls -d "$root/versions/$want".* 2>/dev/null | sort -rV); do
+        if is_version "$dir/bin/python$want"; then echo "$dir/bin/python$want"; exit 0; fi
+    done
+fi
+
+# 2. PATH
+if p=$(command -v "python$want" 2>/dev/null) && is_version "$p"; then echo "$p"; exit 0; fi
+
+# 3. uv (pip-installed into the main venv when not on PATH)
+uv=$(command -v uv 2>/dev/null || true)
+if [ -z "$uv" ] && [ -x "$REPO/.venv/bin/python" ]; then
+    [ -x "$REPO/.venv/bin/uv" ] || "$REPO/.venv/bin/python" -m pip install -q uv >&2 || true
+    [ -x "$REPO/.venv/bin/uv" ] && uv=$REPO/.venv/bin/uv
+fi
+if [ -n "$uv" ]; then
+    p=$("$uv" python find "$want" 2>/dev/null || true)
+    if [ -z "$p" ] || ! is_version "$p"; then
+        echo ">> uv python install $want" >&2
+        "$uv" python install "$want" >&2 || true
+        p=$("$uv" python find "$want" 2>/dev/null || true)
+    fi
+    if [ -n "$p" ] && is_version "$p"; then echo "$p"; exit 0; fi
+fi
+
+echo "error: Python $want not found: not in $root/versions, no python$want on PATH, and uv" \
+     "could not provide it. Install it (e.g. \`pyenv install $want\`) and run make again." >&2
+exit 1
