@@ -1,7 +1,7 @@
 """Calibration prints: the same rules as a painting, and the setting each row tests.
 
 Every job is written to G-code and read back by the test reader of the
-writer's tests (:func:`test_gcode_writer.read_gcode`) and by OctoPrint's own
+writer's tests (:func:`harness.gcode.read_gcode`) and by OctoPrint's own
 ``gcodeInterpreter``: extrusions inside the bed and the card, a retraction
 before every travel over 2 mm, one mix per square and one ``;MIX:`` section
 per mix per layer on the swatch cards; and on the ladders, each row wipes
@@ -15,8 +15,8 @@ import math
 
 import numpy as np
 import pytest
-from test_gcode_writer import read_gcode
 
+from harness.gcode import read_gcode
 from octoprint_impression.core.calibration import calibration_gcode, save_calibration
 from octoprint_impression.core.calibration.ladders import retraction_ladder, switch_ladder
 from octoprint_impression.core.calibration.swatches import card_layout, gamut_card, swatch_card

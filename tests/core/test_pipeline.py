@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 import skimage.data
 from skimage.transform import resize
-from test_gcode_writer import read_gcode
 
+from harness.gcode import read_gcode
 from octoprint_impression.core.config import settings_from_dict
 from octoprint_impression.core.errors import Cancelled, PlacementError
 from octoprint_impression.core.gcode.writer import write_gcode

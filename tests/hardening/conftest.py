@@ -25,8 +25,6 @@ def _load(name: str, path: Path) -> ModuleType:
 
 #: tests/data/make_bad_corpus.py (CASES, NAMED, build_small, build_large, photo_50mp).
 corpus = _load("impression_bad_corpus", TESTS / "data" / "make_bad_corpus.py")
-#: The G-code reader of the writer tests (read_gcode, MIX_COMMAND).
-gcode_reader = _load("impression_gcode_reader", TESTS / "core" / "test_gcode_writer.py")
 
 
 @pytest.fixture(scope="session")

@@ -19,11 +19,11 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from conftest import gcode_reader
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from harness.gcode import read_gcode
 from octoprint_impression.core.config import DIALECTS, Settings, settings_from_dict
 from octoprint_impression.core.errors import ImpressionError
 from octoprint_impression.core.image.io import LoadedImage
@@ -124,7 +124,7 @@ def check_mix_commands(job, s: Settings) -> None:
 
 def check_gcode(text: str, s: Settings) -> None:
     m = s.machine
-    job = gcode_reader.read_gcode(text, retract_mm=max(s.retraction.length_mm, 1e-9))
+    job = read_gcode(text, retract_mm=max(s.retraction.length_mm, 1e-9))
     assert job.extrusions
     for move in job.moves:
         x, y, z = move.end
@@ -179,6 +179,6 @@ def test_a_small_flat_painted_area_is_printed_not_lost() -> None:
     check_gcode(text, s)
     assert len(result.plan.mixes) == 1
     # Only the painted pixel is printed: 1 x 1 mm of the 6 x 2 mm painting.
-    ends = np.array([m.end[:2] for m in gcode_reader.read_gcode(text).extrusions])
+    ends = np.array([m.end[:2] for m in read_gcode(text).extrusions])
     span = ends.max(axis=0) - ends.min(axis=0)
     assert (span <= 1.2).all(), span

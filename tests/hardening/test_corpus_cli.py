@@ -14,8 +14,9 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import ALL_CASES, corpus, expectation, gcode_reader
+from conftest import ALL_CASES, corpus, expectation
 
+from harness.gcode import read_gcode
 from octoprint_impression.cli import main
 
 #: Control characters other than newline never belong in G-code.
@@ -39,7 +40,7 @@ def test_corpus_through_the_cli(
     assert "Traceback" not in stderr + stdout
     if want == "ok":
         assert code == 0, stderr
-        job = gcode_reader.read_gcode(out.read_text(encoding="utf-8"))
+        job = read_gcode(out.read_text(encoding="utf-8"))
         assert job.extrusions, "a painting with nothing extruded"
         assert json.loads(stats.read_text())["painting_mm"][0] == pytest.approx(24.0)
     else:

@@ -16,10 +16,11 @@ from urllib.parse import quote
 
 import pytest
 import requests
-from conftest import ALL_CASES, corpus, expectation, gcode_reader
+from conftest import ALL_CASES, corpus, expectation
 from test_corpus_cli import assert_no_user_text
 
 from harness import OctoPrintServer
+from harness.gcode import read_gcode
 from harness.server_helpers import slicing_outcome
 
 SMALL = {"placement.width_mm": 24}
@@ -91,7 +92,7 @@ def test_corpus_through_rest_slicing_and_preview(
     outcome = slicing_outcome(server, f"{folder}/{stem}.gcode")
     if want == "ok":
         assert outcome["status"] == "done", outcome
-        job = gcode_reader.read_gcode(server.download(f"{folder}/{stem}.gcode").decode())
+        job = read_gcode(server.download(f"{folder}/{stem}.gcode").decode())
         assert job.extrusions
     else:
         assert outcome["status"] == "failed", outcome

@@ -7,9 +7,9 @@ import re
 from pathlib import Path
 
 import pytest
-from conftest import gcode_reader
 from test_corpus_cli import assert_no_user_text
 
+from harness.gcode import read_gcode
 from octoprint_impression.cli import main
 
 
@@ -62,7 +62,7 @@ def test_a_raised_temperature_limit_allows_a_hotter_nozzle(
     assert code == 0, err
     temps = [
         float(m.group(1))
-        for _, c in gcode_reader.read_gcode(out.read_text()).commands
+        for _, c in read_gcode(out.read_text()).commands
         if (m := re.fullmatch(r"M10[49] S(\d+(?:\.\d+)?).*", c))
     ]
     assert max(temps) == 280

@@ -17,10 +17,11 @@ from pathlib import Path
 
 import psutil
 import pytest
-from conftest import corpus, gcode_reader
+from conftest import corpus
 from test_corpus_server import preview_outcome
 
 from harness import OctoPrintServer
+from harness.gcode import read_gcode
 from harness.server_helpers import job_dirs, photograph, slicing_outcome, slicing_state
 
 #: A 1 GB Raspberry Pi, less what OctoPrint itself needs.
@@ -38,7 +39,7 @@ def _worker_pids() -> set[int]:
 def _complete_gcode(server: OctoPrintServer, path: str) -> None:
     """The G-code is whole: it parses, extrudes, and ends with the end template."""
     text = server.download(path).decode("utf-8")
-    job = gcode_reader.read_gcode(text)
+    job = read_gcode(text)
     assert job.extrusions, path
     codes = [line.split(";", 1)[0].strip() for line in text.splitlines()]
     assert [c for c in codes if c][-1] == "M84", f"{path} does not end with the end template"
