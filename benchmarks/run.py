@@ -68,6 +68,7 @@ ISSUE_BENCHES = [
     ("bench_toolpath.py", ["--runs", "1", "--sizes", "50"], "Toolpaths, contour and walk"),
     ("bench_convert.py", ["--quick"], "Conversion, contour and walk"),
     ("bench_serial.py", ["--rounds", "2"], "Serial line rate while slicing"),
+    ("bench_mixing.py", ["--quick"], "Mixing model"),
 ]
 
 
@@ -165,7 +166,7 @@ def child(case: dict[str, Any]) -> dict[str, Any]:
         "estimates": est,
     }
 
-    auto = _overrides(settings, {"image.palette_mode": "auto"})
+    auto = _overrides(settings, {"image.palette_mode": "auto", "image.intent": "perceptual"})
     path = os.path.join(tmp, "auto.gcode")
     t0 = time.perf_counter()
     res_auto = convert(case["image"], auto, path)
@@ -209,7 +210,12 @@ def _images(cases: list[tuple[str, str, int]], directory: str) -> list[dict[str,
             Image.fromarray(rgb).save(path)
         else:
             Image.open(os.path.join(data_dir, source)).save(path)
-        settings: dict[str, Any] = {"placement": {"width_mm": width}}
+        # The paper's six, the default before issue 13, so the "auto" columns (today's
+        # default: auto, perceptual) show the gain beside it.
+        settings: dict[str, Any] = {
+            "placement": {"width_mm": width},
+            "image": {"palette_mode": "nearest", "intent": "colorimetric"},
+        }
         if width > 180:
             settings["machine"] = {"bed_width_mm": 230, "bed_depth_mm": 230}
         out.append({"name": name, "image": path, "settings": settings, "source": source})
@@ -286,8 +292,9 @@ def report(
         "`.venv/bin/python benchmarks/run.py` (add `--quick` for a smoke run, "
         "`--readme README.md` to refresh README's table).",
         "",
-        "Defaults unless stated: the paper's six mixes (C, M, Y and the 50/50 pairs; palette "
-        'mode "nearest"), contour paths, 3 layers of 0.4 mm lines, switch-ahead 15/35 points, '
+        "Settings unless stated: the paper's six mixes (C, M, Y and the 50/50 pairs; palette "
+        'mode "nearest", colorimetric intent: the defaults before issue 13; the "auto" columns '
+        "are today's defaults, auto with the perceptual intent), contour paths," 3 layers of 0.4 mm lines, switch-ahead 15/35 points, '
         "early retraction 15 points, marlin-vtools. Images are from scikit-image's bundled "
         "data. Print times are the simulator's (trapezoid moves, 1000 mm/s², 8 mm/s jerk; "
         "heating not included); the writer's own estimate is beside it.",
@@ -540,6 +547,40 @@ def update_readme(path: str, body: str) -> bool:
     return True
 
 
+def _only_issue_bench(script: str, out: str) -> int:
+    """Rerun one per-issue script and replace (or append) its section in ``out``."""
+    from octoprint_impression.core.fileio import atomic_output
+
+    match = [b for b in ISSUE_BENCHES if b[0] == script]
+    if not match:
+        names = ", ".join(b[0] for b in ISSUE_BENCHES)
+        sys.stderr.write(f"error: {script} is not one of {names}\n")
+        return 2
+    script, script_args, title = match[0]
+    cmd = " ".join([f"benchmarks/{script}", *script_args])
+    run = run_child(["python", os.path.join(HERE, script), *script_args])
+    if run.returncode != 0:
+        sys.stderr.write(f"error: {cmd} failed:\n{run.stderr[-2000:]}\n")
+        return 2
+    heading = f"## {title} (`{cmd}`)"
+    section = f"{heading}\n\n{run.stdout.strip()}\n"
+    text = ""
+    if os.path.exists(out):
+        with open(out, encoding="utf-8") as fh:
+            text = fh.read()
+    if heading in text:
+        head, rest = text.split(heading, 1)
+        nxt = rest.find("\n## ")
+        tail = rest[nxt + 1 :] if nxt >= 0 else ""
+        text = f"{head}{section}" + (f"\n{tail}" if tail else "")
+    else:
+        text = f"{text.rstrip()}\n\n{section}"
+    with atomic_output(out, "w") as fh:
+        fh.write(text)
+    sys.stdout.write(section)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="a small smoke run (~1 min)")
@@ -553,14 +594,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--with-issue-benches",
         action="store_true",
-        help="also run bench_plan.py, bench_toolpath.py, bench_convert.py and "
-        "bench_serial.py (short settings) and append their tables",
+        help="also run bench_plan.py, bench_toolpath.py, bench_convert.py, "
+        "bench_serial.py and bench_mixing.py (short settings) and append their tables",
+    )
+    parser.add_argument(
+        "--only-issue-bench",
+        metavar="SCRIPT",
+        help="run just this one of the per-issue scripts (e.g. bench_mixing.py) and replace "
+        "its section of RESULTS.md (or --out), leaving the rest as it is",
     )
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
         sys.stdout.write(json.dumps(child(json.loads(args.child))) + "\n")
         return 0
+    if args.only_issue_bench:
+        return _only_issue_bench(args.only_issue_bench, args.out or RESULTS)
     t0 = time.perf_counter()
     load0 = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="impression-bench-") as tmp:
