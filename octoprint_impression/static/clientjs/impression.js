@@ -108,6 +108,30 @@
         return this.base.files.download("local", path, opts);
     };
 
+    /**
+     * Would OctoPrint send every mix command of a job to the printer?
+     *
+     * ``options.file``: check that local G-code file; without it the current settings
+     * (the next slice). ``options.profile``: a printer profile id (default: the
+     * selected one). Resolves with {ok, message, fixes: [{id, label}], ...}.
+     */
+    OctoPrintImpressionClient.prototype.delivery = function (options, opts) {
+        options = options || {};
+        var query = {delivery: 1};
+        if (options.file) query.file = options.file;
+        if (options.profile) query.profile = options.profile;
+        return this.base.getWithQuery(this.base.getSimpleApiUrl(PLUGIN), query, opts);
+    };
+
+    /** Apply the fix ``fix`` (an id of a delivery check's ``fixes``); ``resume`` a paused print. */
+    OctoPrintImpressionClient.prototype.fixDelivery = function (fix, options, opts) {
+        options = options || {};
+        var data = {fix: fix};
+        if (options.file) data.file = options.file;
+        if (options.resume) data.resume = true;
+        return this.base.simpleApiCommand(PLUGIN, "fix_delivery", data, opts);
+    };
+
     OctoPrintClient.registerPluginComponent(PLUGIN, OctoPrintImpressionClient);
     return OctoPrintImpressionClient;
 });

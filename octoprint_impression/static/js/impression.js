@@ -18,6 +18,32 @@ $(function () {
 
         self.files = parameters[0];
         self.slicing = parameters[1];
+        self.loginState = parameters[2];
+        self.access = parameters[3];
+
+        // The slicing dialog warns when the chosen printer profile (or the serial
+        // settings) would drop the mix commands of an Impression job, fixes one click away.
+        self.canFix = ko.pureComputed(function () {
+            self.loginState.currentUser();
+            var permission = self.access.permissions && self.access.permissions.SETTINGS;
+            return permission !== undefined && self.loginState.hasPermission(permission);
+        });
+        self.delivery = new UI.DeliveryCheck(function () {
+            if (self.slicing.slicer() !== SLICER || !UI.isImagePath(self.slicing.file()))
+                return null;
+            return {profile: self.slicing.printerProfile()};
+        }, self.canFix);
+        self._refreshDelivery = _.debounce(function () {
+            self.delivery.refresh();
+        }, 100);
+        self.slicing.slicer.subscribe(self._refreshDelivery);
+        self.slicing.printerProfile.subscribe(self._refreshDelivery);
+        self.onEventSettingsUpdated = self._refreshDelivery;
+        self.onEventPrinterProfileModified = self._refreshDelivery;
+
+        var slot = $("#impression_slicing_slot");
+        var body = $("#slicing_configuration_dialog .modal-body");
+        if (slot.length && body.length) slot.prependTo(body);
 
         // true from showing the dialog for an image until the slicer list has loaded
         self._preselectPending = false;
@@ -52,6 +78,7 @@ $(function () {
                 self._preselectPending = true;
                 self._preselect();
             }
+            self._refreshDelivery();
             return result;
         };
 
@@ -78,7 +105,12 @@ $(function () {
     OCTOPRINT_VIEWMODELS.push({
         construct: ImpressionSlicingHookViewModel,
         name: "impressionSlicingHookViewModel",
-        dependencies: ["filesViewModel", "slicingViewModel"],
-        elements: []
+        dependencies: [
+            "filesViewModel",
+            "slicingViewModel",
+            "loginStateViewModel",
+            "accessViewModel"
+        ],
+        elements: ["#impression_slicing_delivery"]
     });
 });

@@ -122,6 +122,91 @@
         });
     };
 
+    // ------------------------------------------------------------------ mix delivery
+
+    /**
+     * The delivery check of one place (slicing dialog, Impression tab, State panel):
+     * would OctoPrint drop mix commands of the job, and the fixes one click away.
+     *
+     * ``source()`` returns the check's options ({file, profile}) or null when there is
+     * nothing to check; ``canFix()`` whether the user may apply fixes (SETTINGS).
+     * Rendered by the knockout template "impression-delivery-template".
+     */
+    UI.DeliveryCheck = function (source, canFix) {
+        var self = this;
+        self.result = ko.observable(undefined);
+        self.error = ko.observable(undefined);
+        self.fixing = ko.observable(false);
+        self.paused = ko.observable(false);
+        self._request = 0;
+
+        self.problem = ko.pureComputed(function () {
+            var r = self.result();
+            return !!r && r.ok === false;
+        });
+        self.message = ko.pureComputed(function () {
+            var r = self.result();
+            return (r && r.message) || "";
+        });
+        self.fixes = ko.pureComputed(function () {
+            var r = self.result();
+            if (!r || !canFix()) return [];
+            return _.map(r.fixes || [], function (fix) {
+                return {
+                    id: fix.id,
+                    label: fix.label,
+                    apply: function () {
+                        self.apply(fix.id);
+                    }
+                };
+            });
+        });
+        self.noFixText = ko.pureComputed(function () {
+            var r = self.result();
+            if (!r || !r.fixes || !r.fixes.length || canFix()) return "";
+            return gettext("Ask an administrator to apply one of the fixes in the settings.");
+        });
+
+        self.refresh = function () {
+            var options = source();
+            var request = ++self._request;
+            if (!options || !OctoPrint.plugins.impression) {
+                self.result(undefined);
+                return $.Deferred().resolve().promise();
+            }
+            return OctoPrint.plugins.impression
+                .delivery(options)
+                .done(function (data) {
+                    if (request !== self._request) return;
+                    self.error(undefined);
+                    self.result(data);
+                })
+                .fail(function (xhr) {
+                    if (request !== self._request) return;
+                    self.result(undefined);
+                    // 404: the file is gone or not (yet) there; nothing to warn about
+                    if (xhr && xhr.status !== 404) self.error(UI.errorText(xhr));
+                });
+        };
+
+        self.apply = function (fix) {
+            var options = source() || {};
+            self.fixing(true);
+            return OctoPrint.plugins.impression
+                .fixDelivery(fix, {file: options.file, resume: self.paused()})
+                .done(function (data) {
+                    self.paused(false);
+                    self.result(data && data.delivery);
+                })
+                .fail(function (xhr) {
+                    UI.notifyError(gettext("Could not apply the fix"), UI.errorText(xhr));
+                })
+                .always(function () {
+                    self.fixing(false);
+                });
+        };
+    };
+
     // ------------------------------------------------------------------ toolpath canvas
 
     /**

@@ -218,6 +218,7 @@ $(function () {
 
         self.onDataUpdaterPluginMessage = function (plugin, data) {
             if (plugin !== "impression" || !data) return;
+            if (data.type === "delivery_fixed") self._refreshDelivery();
             if (
                 data.type === "preview_done" &&
                 data.payload &&
@@ -505,6 +506,22 @@ $(function () {
             return gettext("Slice, then start printing the G-code file.");
         });
 
+        // Would the printer get every mix of the next slice? (the selected printer profile
+        // and serial settings against the job's tool commands; fixes one click away)
+        self.canFixDelivery = ko.pureComputed(function () {
+            self.loginState.currentUser();
+            return can("SETTINGS");
+        });
+        self.delivery = new UI.DeliveryCheck(function () {
+            return self.canSlice() && self.selectedPath() ? {} : null;
+        }, self.canFixDelivery);
+        self._refreshDelivery = _.debounce(function () {
+            self.delivery.refresh();
+        }, 100);
+        self.selectedPath.subscribe(self._refreshDelivery);
+        self.onEventPrinterProfileModified = self._refreshDelivery;
+        self.onEventConnected = self._refreshDelivery;
+
         self.sliceProgressWidth = ko.pureComputed(function () {
             return Math.round(self.sliceProgress()) + "%";
         });
@@ -712,6 +729,7 @@ $(function () {
 
         self.onEventSettingsUpdated = function () {
             if (!self.result()) self._loadJobDefaults();
+            self._refreshDelivery();
         };
 
         self.onEventUpdatedFiles = function (payload) {
@@ -732,6 +750,7 @@ $(function () {
             self._ensureJobDefaults();
             self.requestImages();
             self.redraw();
+            self._refreshDelivery();
         };
 
         /** Show the tab with ``entry`` (a file list entry or a path) and preview it. */
