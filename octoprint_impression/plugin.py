@@ -243,6 +243,8 @@ class ImpressionPlugin(
                 "template": "impression_gcodeviewer.jinja2",
                 "custom_bindings": True,
             },
+            # the mix delivery warning, the State panel's per-inlet filament (issue 11)
+            {"type": "generic", "template": "impression_delivery.jinja2", "custom_bindings": True},
         ]
 
     ##~~ AssetPlugin
@@ -257,6 +259,7 @@ class ImpressionPlugin(
                 "js/impression_preview.js",
                 "js/impression_calibration.js",
                 "js/impression_gcodeviewer.js",
+                "js/impression_state.js",
                 "js/impression_spools.js",
             ],
             "clientjs": ["clientjs/impression.js"],
