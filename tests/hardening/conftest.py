@@ -1,30 +1,12 @@
-"""Fixtures of the hardening tests: the bad-input corpus and helpers shared with tests/server."""
+"""Fixtures of the hardening tests: the bad-input corpus files (helpers: :mod:`harness.corpus`)."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
-from types import ModuleType
 
 import pytest
 
-TESTS = Path(__file__).resolve().parents[1]
-# The server tests' helpers (slicing outcomes, worker processes, job directories).
-sys.path.insert(0, str(TESTS / "server"))
-
-
-def _load(name: str, path: Path) -> ModuleType:
-    spec = importlib.util.spec_from_file_location(name, path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-#: tests/data/make_bad_corpus.py (CASES, NAMED, build_small, build_large, photo_50mp).
-corpus = _load("impression_bad_corpus", TESTS / "data" / "make_bad_corpus.py")
+from harness.corpus import corpus
 
 
 @pytest.fixture(scope="session")
@@ -37,10 +19,3 @@ def bad_corpus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     assert not missing, f"run tests/data/make_bad_corpus.py: missing {missing}"
     files.update(corpus.build_large(tmp_path_factory.mktemp("bad-large")))
     return files
-
-
-def expectation(name: str) -> str | tuple[str, ...]:
-    return {**corpus.CASES, **corpus.LARGE}[name]
-
-
-ALL_CASES = sorted({**corpus.CASES, **corpus.LARGE})

@@ -7,20 +7,16 @@ naming the problem, no traceback and no output file.
 from __future__ import annotations
 
 import json
-import re
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
-from conftest import ALL_CASES, corpus, expectation
 
+from harness.corpus import ALL_CASES, assert_no_user_text, corpus, expectation
 from harness.gcode import read_gcode
 from octoprint_impression.cli import main
-
-#: Control characters other than newline never belong in G-code.
-CONTROL = re.compile(r"[\x00-\x09\x0b-\x1f\x7f]")
 
 
 def _convert(capsys: pytest.CaptureFixture[str], image: Path, out: Path, *extra: str):
@@ -86,14 +82,3 @@ def test_unsafe_file_names_through_the_cli(
     assert proc.returncode == 0, proc.stderr
     text = out.read_text(encoding="utf-8")
     assert_no_user_text(text, Path(name).name)
-
-
-def assert_no_user_text(text: str, source_name: str) -> None:
-    """The G-code holds nothing from ``source_name`` but a sanitised comment."""
-    assert not CONTROL.search(text), repr(CONTROL.search(text).group())
-    template_g28 = 1  # the default start template homes once
-    codes = [line.split(";", 1)[0].strip() for line in text.splitlines()]
-    assert codes.count("G28") == template_g28, "a G28 that no template asked for"
-    assert not any(c.startswith("M104 S300") for c in codes)
-    shown = [line for line in text.splitlines() if "line G28" in line or "escape" in line]
-    assert all(line.lstrip().startswith(";") for line in shown), shown

@@ -11,45 +11,17 @@ import os
 import re
 import time
 from pathlib import Path
-from typing import Any
 from urllib.parse import quote
 
 import pytest
 import requests
-from conftest import ALL_CASES, corpus, expectation
-from test_corpus_cli import assert_no_user_text
 
 from harness import OctoPrintServer
+from harness.corpus import ALL_CASES, assert_no_user_text, corpus, expectation
 from harness.gcode import read_gcode
-from harness.server_helpers import slicing_outcome
+from harness.server_helpers import SMALL_PREVIEW, preview_outcome, slicing_outcome
 
-SMALL = {"placement.width_mm": 24}
-
-
-def preview_outcome(
-    server: OctoPrintServer, path: str, overrides: dict[str, Any] | None = None, timeout=120.0
-) -> tuple[int, dict[str, Any]]:
-    """``(HTTP status, body)`` of a preview request; a started job is polled to its end."""
-    r = server.api(
-        "POST",
-        "/api/plugin/impression",
-        key=server.user_key,
-        json={"command": "preview", "path": path, "overrides": overrides or SMALL},
-    )
-    assert "Traceback" not in r.text
-    if r.status_code != 202:
-        return r.status_code, r.json()
-    job = r.json()["job"]
-
-    def ended() -> dict[str, Any] | None:
-        body = server.api(
-            "GET", "/api/plugin/impression", key=server.user_key, params={"job": job}
-        ).json()
-        return body if body["status"] != "running" else None
-
-    body = server.wait_for(ended, timeout=timeout, interval=0.2)
-    assert body, f"preview of {path} did not end in {timeout} s"
-    return 200, body
+SMALL = SMALL_PREVIEW
 
 
 def assert_serving(server: OctoPrintServer) -> None:

@@ -7,8 +7,8 @@ import re
 from pathlib import Path
 
 import pytest
-from test_corpus_cli import assert_no_user_text
 
+from harness.corpus import assert_no_user_text
 from harness.gcode import read_gcode
 from octoprint_impression.cli import main
 

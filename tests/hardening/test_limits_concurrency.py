@@ -17,12 +17,17 @@ from pathlib import Path
 
 import psutil
 import pytest
-from conftest import corpus
-from test_corpus_server import preview_outcome
 
 from harness import OctoPrintServer
+from harness.corpus import corpus
 from harness.gcode import read_gcode
-from harness.server_helpers import job_dirs, photograph, slicing_outcome, slicing_state
+from harness.server_helpers import (
+    job_dirs,
+    photograph,
+    preview_outcome,
+    slicing_outcome,
+    slicing_state,
+)
 
 #: A 1 GB Raspberry Pi, less what OctoPrint itself needs.
 PI_BUDGET_MB = 800

@@ -79,3 +79,33 @@ def job_dirs(server: OctoPrintServer) -> set[str]:
     """The server's worker work directories (named after its pid) that exist right now."""
     pattern = f"impression-job-{server_pid(server)}-*"
     return set(glob.glob(os.path.join(tempfile.gettempdir(), pattern)))
+
+
+#: Overrides for a quick preview (a 24 mm painting).
+SMALL_PREVIEW = {"placement.width_mm": 24}
+
+
+def preview_outcome(
+    server: OctoPrintServer, path: str, overrides: dict[str, Any] | None = None, timeout=120.0
+) -> tuple[int, dict[str, Any]]:
+    """``(HTTP status, body)`` of a preview request; a started job is polled to its end."""
+    r = server.api(
+        "POST",
+        "/api/plugin/impression",
+        key=server.user_key,
+        json={"command": "preview", "path": path, "overrides": overrides or SMALL_PREVIEW},
+    )
+    assert "Traceback" not in r.text
+    if r.status_code != 202:
+        return r.status_code, r.json()
+    job = r.json()["job"]
+
+    def ended() -> dict[str, Any] | None:
+        body = server.api(
+            "GET", "/api/plugin/impression", key=server.user_key, params={"job": job}
+        ).json()
+        return body if body["status"] != "running" else None
+
+    body = server.wait_for(ended, timeout=timeout, interval=0.2)
+    assert body, f"preview of {path} did not end in {timeout} s"
+    return 200, body
