@@ -2,58 +2,16 @@
 
 from __future__ import annotations
 
-import logging
 from pathlib import Path
 from typing import Any
 
-import octoprint.plugin
 import pytest
-import yaml
-from octoprint.settings import Settings as OctoPrintSettings
 
+from harness.octoprint_settings import on_disk, plugin_with_settings, start_up
 from octoprint_impression import settings as plugin_settings
 from octoprint_impression.core.config import settings_from_dict
-from octoprint_impression.plugin import ImpressionPlugin
 
 GOOD_MIX = {"name": "Teal", "ratios": [0.7, 0.0, 0.3]}
-
-
-def _plugin(
-    basedir: Path, stored: dict[str, Any] | None
-) -> tuple[ImpressionPlugin, OctoPrintSettings]:
-    config = {"server": {"firstRun": False}}
-    if stored is not None:
-        config["plugins"] = {"impression": stored}
-    (basedir / "config.yaml").write_text(yaml.safe_dump(config))
-    octo = OctoPrintSettings(configfile=str(basedir / "config.yaml"), basedir=str(basedir))
-    plugin = ImpressionPlugin()
-    plugin._identifier = "impression"
-    plugin._logger = logging.getLogger("octoprint.plugins.impression")
-    plugin._settings = octoprint.plugin.plugin_settings(
-        "impression", defaults=plugin.get_settings_defaults(), settings=octo
-    )
-    return plugin, octo
-
-
-def _start_up(plugin: ImpressionPlugin, octo: OctoPrintSettings) -> None:
-    """What OctoPrint does for a SettingsPlugin at start-up (octoprint/__init__.py)."""
-    version = plugin.get_settings_version()
-    stored_version = plugin._settings.get_int([octoprint.plugin.SettingsPlugin.config_version_key])
-    if stored_version is None or stored_version < version:
-        plugin.on_settings_migrate(version, stored_version)
-        plugin._settings.set_int(
-            [octoprint.plugin.SettingsPlugin.config_version_key], version, force=True
-        )
-    plugin.on_settings_cleanup()
-    octo.save()
-
-
-def _on_disk(basedir: Path) -> dict[str, Any]:
-    return (
-        (yaml.safe_load((basedir / "config.yaml").read_text()) or {})
-        .get("plugins", {})
-        .get("impression", {})
-    )
 
 
 def test_unversioned_settings_are_repaired_keeping_what_is_valid(tmp_path: Path) -> None:
@@ -69,9 +27,9 @@ def test_unversioned_settings_are_repaired_keeping_what_is_valid(tmp_path: Path)
         },
         "legacy_section": {"x": 1},
     }
-    plugin, octo = _plugin(tmp_path, old)
-    _start_up(plugin, octo)
-    stored = _on_disk(tmp_path)
+    plugin, octo = plugin_with_settings(tmp_path, old)
+    start_up(plugin, octo)
+    stored = on_disk(tmp_path)
     assert stored["_config_version"] == plugin_settings.VERSION
     assert "legacy_section" not in stored
     assert "k" not in stored.get("image", {}) and "colour_count" not in stored.get("image", {})
@@ -84,23 +42,23 @@ def test_unversioned_settings_are_repaired_keeping_what_is_valid(tmp_path: Path)
 
 def test_a_palette_that_cannot_be_repaired_falls_back_to_the_default(tmp_path: Path) -> None:
     old = {"palette": {"inlets": [{"name": "Only", "color": "#ffffff"}]}}  # one inlet: not a mixer
-    plugin, octo = _plugin(tmp_path, old)
-    _start_up(plugin, octo)
-    assert "palette" not in _on_disk(tmp_path)
+    plugin, octo = plugin_with_settings(tmp_path, old)
+    start_up(plugin, octo)
+    assert "palette" not in on_disk(tmp_path)
     assert len(plugin.stored_settings()["palette"]["inlets"]) == 3
 
 
 def test_fresh_install_stores_only_the_version(tmp_path: Path) -> None:
-    plugin, octo = _plugin(tmp_path, None)
-    _start_up(plugin, octo)
-    assert _on_disk(tmp_path) == {"_config_version": plugin_settings.VERSION}
+    plugin, octo = plugin_with_settings(tmp_path, None)
+    start_up(plugin, octo)
+    assert on_disk(tmp_path) == {"_config_version": plugin_settings.VERSION}
 
 
 def test_current_settings_are_left_alone(tmp_path: Path) -> None:
     current = {"_config_version": plugin_settings.VERSION, "image": {"k": 9}}
-    plugin, octo = _plugin(tmp_path, current)
-    _start_up(plugin, octo)
-    assert _on_disk(tmp_path) == current
+    plugin, octo = plugin_with_settings(tmp_path, current)
+    start_up(plugin, octo)
+    assert on_disk(tmp_path) == current
 
 
 @pytest.mark.parametrize(
@@ -108,22 +66,22 @@ def test_current_settings_are_left_alone(tmp_path: Path) -> None:
     [{"image": {"k": 1}}, {"palette": {"mixes": [{"name": "x", "ratios": [1, 1]}]}}, {"nope": 1}],
 )
 def test_on_settings_save_never_stores_invalid_data(tmp_path: Path, update: dict[str, Any]) -> None:
-    plugin, octo = _plugin(
+    plugin, octo = plugin_with_settings(
         tmp_path, {"_config_version": plugin_settings.VERSION, "image": {"k": 9}}
     )
     plugin.on_settings_save(update)
     octo.save()
-    assert _on_disk(tmp_path) == {"_config_version": plugin_settings.VERSION, "image": {"k": 9}}
+    assert on_disk(tmp_path) == {"_config_version": plugin_settings.VERSION, "image": {"k": 9}}
 
 
 def test_on_settings_save_stores_the_minimal_diff(tmp_path: Path) -> None:
-    plugin, octo = _plugin(tmp_path, None)
+    plugin, octo = plugin_with_settings(tmp_path, None)
     tree = plugin_settings.defaults()
     tree["palette"]["mixes"].append(GOOD_MIX)
     tree["image"]["k"] = 4
     plugin.on_settings_save(tree)
     octo.save()
-    stored = _on_disk(tmp_path)
+    stored = on_disk(tmp_path)
     assert stored["image"] == {"k": 4}
     assert stored["palette"]["mixes"][-1] == {
         **GOOD_MIX,

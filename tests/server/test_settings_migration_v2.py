@@ -7,8 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from test_settings_migration import _on_disk, _plugin, _start_up
-
+from harness.octoprint_settings import on_disk, plugin_with_settings, start_up
 from octoprint_impression import settings as plugin_settings
 from octoprint_impression.core.config import settings_from_dict
 
@@ -26,11 +25,11 @@ def _effective(plugin) -> object:
 
 def test_a_user_on_the_old_default_gets_auto_and_perceptual(tmp_path: Path) -> None:
     # Version 1 with a changed k and nozzle, the mixes and mode left at their defaults.
-    plugin, octo = _plugin(
+    plugin, octo = plugin_with_settings(
         tmp_path, {"_config_version": 1, "image": {"k": 7}, "print": {"nozzle_temp_c": 215.0}}
     )
-    _start_up(plugin, octo)
-    stored = _on_disk(tmp_path)
+    start_up(plugin, octo)
+    stored = on_disk(tmp_path)
     assert stored["_config_version"] == plugin_settings.VERSION == 2
     assert stored["image"] == {"k": 7} and stored["print"] == {"nozzle_temp_c": 215.0}
     image = _effective(plugin).image
@@ -38,9 +37,11 @@ def test_a_user_on_the_old_default_gets_auto_and_perceptual(tmp_path: Path) -> N
 
 
 def test_a_user_with_an_own_mix_list_keeps_nearest_and_colorimetric(tmp_path: Path) -> None:
-    plugin, octo = _plugin(tmp_path, {"_config_version": 1, "palette": {"mixes": OWN_MIXES}})
-    _start_up(plugin, octo)
-    stored = _on_disk(tmp_path)
+    plugin, octo = plugin_with_settings(
+        tmp_path, {"_config_version": 1, "palette": {"mixes": OWN_MIXES}}
+    )
+    start_up(plugin, octo)
+    stored = on_disk(tmp_path)
     assert stored["_config_version"] == 2
     assert stored["image"] == {"palette_mode": "nearest", "intent": "colorimetric"}
     settings = _effective(plugin)
@@ -50,7 +51,7 @@ def test_a_user_with_an_own_mix_list_keeps_nearest_and_colorimetric(tmp_path: Pa
 
 
 def test_an_explicit_mode_is_kept_and_a_second_start_changes_nothing(tmp_path: Path) -> None:
-    plugin, octo = _plugin(
+    plugin, octo = plugin_with_settings(
         tmp_path,
         {
             "_config_version": 1,
@@ -58,19 +59,19 @@ def test_an_explicit_mode_is_kept_and_a_second_start_changes_nothing(tmp_path: P
             "image": {"palette_mode": "distinct"},
         },
     )
-    _start_up(plugin, octo)
-    first = _on_disk(tmp_path)
+    start_up(plugin, octo)
+    first = on_disk(tmp_path)
     assert first["image"] == {"palette_mode": "distinct"}
     # Layout 2 stored: the next start-up migrates nothing.
-    plugin, octo = _plugin(tmp_path, first)
-    _start_up(plugin, octo)
-    assert _on_disk(tmp_path) == first
+    plugin, octo = plugin_with_settings(tmp_path, first)
+    start_up(plugin, octo)
+    assert on_disk(tmp_path) == first
 
 
 def test_an_unversioned_own_list_is_repaired_and_keeps_nearest(tmp_path: Path) -> None:
     old = {"palette": {"mixes": [*OWN_MIXES, {"name": "Nothing", "ratios": [0, 0, 0]}]}}
-    plugin, octo = _plugin(tmp_path, old)
-    _start_up(plugin, octo)
-    stored = _on_disk(tmp_path)
+    plugin, octo = plugin_with_settings(tmp_path, old)
+    start_up(plugin, octo)
+    stored = on_disk(tmp_path)
     assert [m["name"] for m in stored["palette"]["mixes"]] == ["Teal", "C"]
     assert stored["image"]["palette_mode"] == "nearest"
