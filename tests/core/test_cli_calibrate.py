@@ -9,8 +9,8 @@ import sys
 import numpy as np
 import pytest
 from PIL import Image
-from test_measure_photo import PAPER_HEX, TILT, render_photo, true_colours
 
+from harness.card_photos import PAPER_HEX, TILT, render_photo, true_colours
 from octoprint_impression.cli import main
 from octoprint_impression.core import color
 from octoprint_impression.core.calibration.swatches import card_layout
