@@ -46,13 +46,20 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from .order import GridPath, Item, or_opt_constrained
+from .order import GridPath, Item, or_opt_constrained, reverse_where_shorter
 from .simplify import simplify_chain
 
 __all__ = ["LINK_MAX_CELLS", "SEAM_SHIFT_CELLS", "contour_items", "ring_depth", "seam_shifted"]
 
-#: Longest extruding link between chained cells or rings, in cells (1.5 line widths).
+#: Longest extruding link between chained cells of a ring, in cells (1.5 line widths).
 LINK_MAX_CELLS = 3.0
+
+#: Longest extruding link from one ring to the next, in cells (3 mm), when it
+#: stays on the mix's own cells.  A region's rings then form one path where
+#: they can: each jump between them would be a travel and a retraction (and a
+#: seam); the material a link adds over the lines it crosses is taken back by
+#: the path's flow (one layer per area it stands for, see ``plan``).
+RING_LINK_MAX_CELLS = 15.0
 
 #: How far along its ring a path starts on odd layers, in cells (0.6 mm, 1.5
 #: lines): far enough that a layer's starts, links and retraction points do not
@@ -366,7 +373,9 @@ class _RingBuilder:
             at = int(where[r, c])
             verts, idx = _oriented(p, at)
             local = verts - o
-            linked = bool(cur_v) and dist <= LINK_MAX_CELLS and _inside(self.mask, pos, local[0])
+            linked = (
+                bool(cur_v) and dist <= RING_LINK_MAX_CELLS and _inside(self.mask, pos, local[0])
+            )
             if not linked and seam_shift and p.closed:
                 # A new path starts a little further along its ring.
                 verts, idx = _oriented(p, (at + seam_shift) % len(p.cells))
@@ -397,7 +406,11 @@ class _RingBuilder:
             )
             for k, ps in enumerate(held)
         ]
-        return [out[k] for k in or_opt_constrained(out, before)]
+        seq = [out[k] for k in or_opt_constrained(out, before)]
+        # A path may also run backwards (its rings inside out, as slicers
+        # print perimeters): it then ends at its outer ring, nearer the next
+        # region.  Reversing keeps every path's place, so precedence holds.
+        return reverse_where_shorter(seq)
 
 
 def seam_shifted(items: list[Item], shift: int = SEAM_SHIFT_CELLS) -> list[Item]:
@@ -494,11 +507,18 @@ def _place_on_level_sets(pieces: list[_Piece], depth: np.ndarray) -> None:
 def _inside(mask: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
     """True when the straight link ``a``→``b`` stays on cells of ``mask``.
 
-    A link must not smear this mix over a neighbouring region of another one.
+    A link must not smear this mix over a neighbouring region of another
+    one: sampled every quarter cell, with a tenth of a cell's margin.
     """
-    for t in (0.25, 0.5, 0.75):
-        q = a + t * (np.asarray(b, float) - a)
-        if not mask[int(round(q[0])), int(round(q[1]))]:
+    b = np.asarray(b, float)
+    n = max(int(np.ceil(4 * float(np.hypot(*(b - a))))), 1) + 1
+    pts = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+    rows, cols = mask.shape
+    for dr, dc in ((-0.1, -0.1), (-0.1, 0.1), (0.1, -0.1), (0.1, 0.1)):
+        q = np.floor(pts + (dr + 0.5, dc + 0.5)).astype(int)
+        np.clip(q[:, 0], 0, rows - 1, out=q[:, 0])
+        np.clip(q[:, 1], 0, cols - 1, out=q[:, 1])
+        if not mask[q[:, 0], q[:, 1]].all():
             return False
     return True
 

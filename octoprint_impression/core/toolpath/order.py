@@ -24,7 +24,15 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-__all__ = ["GridPath", "Item", "or_opt_constrained", "order_items", "travel_length"]
+__all__ = [
+    "GridPath",
+    "Item",
+    "or_opt_constrained",
+    "order_items",
+    "reverse_where_shorter",
+    "reversed_path",
+    "travel_length",
+]
 
 
 @dataclass
@@ -365,4 +373,40 @@ def or_opt_constrained(
     while head >= 0:
         seq.append(head)
         head = nxt[head]
+    return seq
+
+
+def reversed_path(p: GridPath) -> GridPath:
+    """The same path run from its end to its start."""
+    last = int(p.index[-1])
+    return GridPath(p.verts[::-1].copy(), last - p.index[::-1], p.closed, p.cells)
+
+
+def reverse_where_shorter(paths: Sequence[GridPath], passes: int = 2) -> list[GridPath]:
+    """Reverse single paths in place in the sequence where that shortens the jumps around them.
+
+    A closed ring starts and ends at the same point and is never reversed.
+    """
+    seq = list(paths)
+    n = len(seq)
+
+    def hop(a: np.ndarray | None, b: np.ndarray | None) -> float:
+        if a is None or b is None:
+            return 0.0
+        return float(np.hypot(*(b - a)))
+
+    for _ in range(passes):
+        changed = False
+        for k, p in enumerate(seq):
+            if p.closed:
+                continue
+            prev = seq[k - 1].end if k else None
+            nxt = seq[k + 1].start if k + 1 < n else None
+            now = hop(prev, p.start) + hop(p.end, nxt)
+            flipped = hop(prev, p.end) + hop(p.start, nxt)
+            if flipped < now - 1e-9:
+                seq[k] = reversed_path(p)
+                changed = True
+        if not changed:
+            break
     return seq
