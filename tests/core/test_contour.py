@@ -6,30 +6,15 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from octoprint_impression.core.config import Mix, Settings, settings_from_dict
-from octoprint_impression.core.plan import NO_PAINT, ColorPlan, PlanMix
+from harness.plans import CM_MEASURED, PITCH, C, M, plan_from_cells
+from octoprint_impression.core.config import Settings, settings_from_dict
+from octoprint_impression.core.plan import NO_PAINT, ColorPlan
 from octoprint_impression.core.toolpath.contour import ring_depth
 from octoprint_impression.core.toolpath.plan import plan_toolpath
 
-PITCH = 0.2  # half the default 0.4 mm line
-
 
 def _plan(cells: np.ndarray, order: tuple[int, ...] | None = None) -> ColorPlan:
-    mixes = (
-        PlanMix(Mix("C", (1, 0, 0)), (55.0, -30.0, -40.0), "#00a0e0"),
-        PlanMix(Mix("M", (0, 1, 0)), (50.0, 75.0, 0.0), "#e0007a"),
-        PlanMix(Mix("C+M", (1, 1, 0)), (40.0, 30.0, -40.0), "#7050a0", measured=True),
-    )
-    rows, cols = cells.shape
-    return ColorPlan(
-        cells=cells.astype(np.int16),
-        excluded=np.zeros(cells.shape, bool),
-        mixes=mixes,
-        order=order if order is not None else (0, 1, 2),
-        cell_pitch_mm=PITCH,
-        width_mm=cols * PITCH,
-        height_mm=rows * PITCH,
-    )
+    return plan_from_cells(cells, (C, M, CM_MEASURED), order)
 
 
 def _contour(layers: int = 1) -> Settings:

@@ -8,34 +8,20 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from octoprint_impression.core.config import Mix, settings_from_dict
-from octoprint_impression.core.plan import ColorPlan, PlanMix
+from harness.plans import CM_MEASURED, C, M, plan_from_cells
+from octoprint_impression.core.config import settings_from_dict
+from octoprint_impression.core.plan import ColorPlan
 from octoprint_impression.core.preview import PREVIEW_VERSION, toolpath_to_preview
 from octoprint_impression.core.toolpath.plan import plan_toolpath
-
-PITCH = 0.2
 
 
 def _plan(shape=(120, 150), seed=5, k=3) -> ColorPlan:
     rng = np.random.default_rng(seed)
     fields = np.stack([ndimage.gaussian_filter(rng.normal(size=shape), 8) for _ in range(k)])
     cells = np.argmax(fields, axis=0).astype(np.int16)
-    mixes = (
-        PlanMix(Mix("C", (1, 0, 0)), (55.0, -30.0, -40.0), "#00a0e0"),
-        PlanMix(Mix("M", (0, 1, 0)), (50.0, 75.0, 0.0), "#e0007a"),
-        PlanMix(Mix("C+M", (1, 1, 0)), (40.0, 30.0, -40.0), "#7050a0", measured=True),
-    )
     excluded = np.zeros(shape, bool)
     excluded[0, 0] = True
-    return ColorPlan(
-        cells=cells,
-        excluded=excluded,
-        mixes=mixes,
-        order=(0, 2, 1),
-        cell_pitch_mm=PITCH,
-        width_mm=shape[1] * PITCH,
-        height_mm=shape[0] * PITCH,
-    )
+    return plan_from_cells(cells, (C, M, CM_MEASURED), order=(0, 2, 1), excluded=excluded)
 
 
 @pytest.fixture(scope="module", params=["contour", "walk"])

@@ -6,36 +6,18 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from octoprint_impression.core.config import Mix, settings_from_dict
+from harness.plans import CM, PITCH, C, M, Y, plan_from_cells
+from octoprint_impression.core.config import settings_from_dict
 from octoprint_impression.core.errors import Cancelled, NothingToPrint
-from octoprint_impression.core.plan import NO_PAINT, ColorPlan, PlanMix
+from octoprint_impression.core.plan import NO_PAINT, ColorPlan
 from octoprint_impression.core.progress import Progress
 from octoprint_impression.core.toolpath.plan import plan_toolpath
 
-PITCH = 0.2
 STRATEGIES = ("contour", "walk")
 
 
-def _mixes() -> tuple[PlanMix, ...]:
-    return (
-        PlanMix(Mix("C", (1, 0, 0)), (55.0, -30.0, -40.0), "#00a0e0"),
-        PlanMix(Mix("M", (0, 1, 0)), (50.0, 75.0, 0.0), "#e0007a"),
-        PlanMix(Mix("Y", (0, 0, 1)), (90.0, -5.0, 85.0), "#ffe000"),
-        PlanMix(Mix("C+M", (1, 1, 0)), (40.0, 30.0, -40.0), "#7050a0"),
-    )
-
-
 def _plan(cells: np.ndarray, order=(0, 1, 2, 3), excluded=None) -> ColorPlan:
-    rows, cols = cells.shape
-    return ColorPlan(
-        cells=cells.astype(np.int16),
-        excluded=np.zeros(cells.shape, bool) if excluded is None else excluded,
-        mixes=_mixes(),
-        order=order,
-        cell_pitch_mm=PITCH,
-        width_mm=cols * PITCH,
-        height_mm=rows * PITCH,
-    )
+    return plan_from_cells(cells, (C, M, Y, CM), order, excluded)
 
 
 def _settings(strategy: str, **print_):

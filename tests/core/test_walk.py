@@ -5,29 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from octoprint_impression.core.config import Mix, settings_from_dict
-from octoprint_impression.core.plan import NO_PAINT, ColorPlan, PlanMix
+from harness.plans import PITCH, C, M, plan_from_cells
+from octoprint_impression.core.config import settings_from_dict
+from octoprint_impression.core.plan import NO_PAINT, ColorPlan
 from octoprint_impression.core.toolpath.plan import plan_toolpath
 from octoprint_impression.core.toolpath.walk import DIRECTIONS, _turn, walk_region
 
-PITCH = 0.2
-
 
 def _plan(cells: np.ndarray) -> ColorPlan:
-    mixes = (
-        PlanMix(Mix("C", (1, 0, 0)), (55.0, -30.0, -40.0), "#00a0e0"),
-        PlanMix(Mix("M", (0, 1, 0)), (50.0, 75.0, 0.0), "#e0007a"),
-    )
-    rows, cols = cells.shape
-    return ColorPlan(
-        cells=cells.astype(np.int16),
-        excluded=np.zeros(cells.shape, bool),
-        mixes=mixes,
-        order=(0, 1),
-        cell_pitch_mm=PITCH,
-        width_mm=cols * PITCH,
-        height_mm=rows * PITCH,
-    )
+    return plan_from_cells(cells, (C, M))
 
 
 def _walk(lookahead: bool = True, back: int = 6):
