@@ -65,6 +65,7 @@ __all__ = [
     "PreparedInlets",
     "predict_lab",
     "predict_lab_linear",
+    "predict_lab_sets",
     "prepare",
 ]
 
@@ -197,7 +198,7 @@ def _recover(linear: np.ndarray, representation: str) -> np.ndarray:
                 sd = recovery.RGB_to_sd_Smits1999(linear)
             else:
                 sd = recovery.XYZ_to_sd_Meng2015(xyz)
-        out = sd.copy().align(_shape(representation)).values
+            out = sd.copy().align(_shape(representation)).values
     return np.clip(np.asarray(out, dtype=np.float64), 0.0, 1.0)
 
 
@@ -386,3 +387,57 @@ def predict_lab(
         ``(mixes, 3)`` CIELAB.
     """
     return _xyz_to_lab(predict_xyz(prepare(hexes, model), ratios))
+
+
+def predict_lab_sets(
+    inlet_sets: Sequence[Sequence[str]],
+    ratios: np.ndarray,
+    model: MixingModel = DEFAULT_MODEL,
+    *,
+    chunk_sets: int = 256,
+) -> np.ndarray:
+    """The same mixes for many sets of inlets at once (e.g. spools to load).
+
+    Everything the model knows about an inlet depends on that inlet alone,
+    so each distinct colour is prepared once and the sets are gathered from
+    it; ``chunk_sets`` sets are computed per step to bound the memory.
+
+    Parameters
+    ----------
+    inlet_sets
+        ``S`` sets of ``n`` filament colours (``#rrggbb``), all the same ``n``.
+    ratios
+        ``(mixes, n)`` ratios, any scale, each row with a positive sum.
+    model
+        The mixing model.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(S, mixes, 3)`` CIELAB; ``[s]`` equals ``predict_lab(inlet_sets[s], ratios)``.
+    """
+    sets = [tuple(h.lower() for h in hexes) for hexes in inlet_sets]
+    w = _normalise(ratios)
+    if not sets:
+        return np.zeros((0, len(w), 3))
+    n = w.shape[1]
+    if any(len(hexes) != n for hexes in sets):
+        raise ValueError(f"every set needs {n} inlets, one per column of ratios")
+    unique = tuple(sorted({h for hexes in sets for h in hexes}))
+    every = _prepare(unique, model)
+    column = {h: i for i, h in enumerate(unique)}
+    index = np.array([[column[h] for h in hexes] for hexes in sets])
+    m_xyz = _xyz_matrix(model.representation)
+    out = np.empty((len(sets), len(w), 3))
+    for start in range(0, len(sets), max(1, chunk_sets)):
+        ii = index[start : start + chunk_sets]
+        batch = PreparedInlets(
+            model,
+            every.reflectance[ii],
+            every.body[ii],
+            every.scatter[ii][:, None, :],
+            every.correction_xyz[ii],
+        )
+        xyz = _mix(batch, w[None]) @ m_xyz + w[None] @ batch.correction_xyz
+        out[start : start + len(ii)] = _xyz_to_lab(np.maximum(xyz, 0.0))
+    return out
