@@ -6,8 +6,9 @@ swatch card) asks this module what a mix of inlets at some ratios prints.
 
 Model in use (:data:`DEFAULT_MODEL`)
 ------------------------------------
-**Kubelka–Munk on reflectance spectra, with a Saunderson surface term and a
-share of plain averaging**, all from the filament colours the user typed:
+**Two-constant Kubelka–Munk on reflectance spectra, with a Saunderson surface
+term and a share of plain averaging**, all from the filament colours the user
+typed:
 
 1. Each filament's sRGB colour becomes a plausible reflectance spectrum
    (colour-science's :func:`colour.recovery.XYZ_to_sd_Otsu2018`, a basis
@@ -17,30 +18,39 @@ share of plain averaging**, all from the filament colours the user typed:
    percent of the light at its surface whatever is inside (``k1``, 4 % for a
    refractive index of about 1.5) and reflects part of the light coming out
    back in (``k2``), so the body's own reflectance ``R∞`` is darker and more
-   saturated than what a colorimeter sees, and no mix is ever black.
+   saturated than what a colorimeter sees (floored at ``floor``).
 3. Kubelka–Munk mixes the bodies: ``K/S = (1 − R∞)² / (2 R∞)`` per
-   wavelength, the mix's ``K/S`` is the ratio-weighted sum.
+   wavelength, and the mix's ``K/S`` is the average of the filaments' weighted
+   by their share and their scattering.  Scattering is not measured per
+   filament (a user's filament is in no data set), so it is taken from the
+   filament's lightness: ``S ∝ Y ** scatter_power`` (white pigment scatters,
+   black absorbs: without it a quarter of black turns white into near black,
+   which the measurements contradict).  The shares enter squared
+   (``ratio_power``): the data hold no share below 25 %, and with plain
+   shares the first 5 % of a strong colourant moves the colour by up to
+   29 ΔE00 in one step.
 4. A share of the result is the ratio-weighted average of the filaments'
    reflectances instead: a passive mixing chamber leaves stripes, and the data
    it was fitted to are layer-interleaved prints, both of which average light
    rather than pigment.
 5. The spectrum becomes CIE XYZ (CIE 1931 2°, D65) and CIELAB.  A correction
    linear in the ratios makes every pure inlet print exactly its own colour
-   (the recovered spectrum and the clipping of the surface term can move it a
-   little), without a jump anywhere on a ratio ramp.
+   (the recovered spectrum and the floor can move it a little), without a
+   jump anywhere on a ratio ramp.
 
-Its global constants (:class:`MixingModel`) were fitted to the measured
-filament mixes of ``benchmarks/bench_mixing.py`` (there are no per-filament
-constants: the user's filaments are in no data set), which also compares the
-other families that :class:`MixingModel` can express (linear-RGB averaging,
-Yule–Nielsen in linear RGB, single-constant Kubelka–Munk per linear-RGB
-channel, the previous model) by cross-validation that leaves whole filaments
+Its two fitted constants (:data:`DEFAULT_MODEL`) come from the measured
+filament mixes in ``tests/data/filament-mixes`` (there are no per-filament
+constants), and ``benchmarks/bench_mixing.py`` compares it with the other
+families :class:`MixingModel` can express (linear-RGB averaging, Yule–Nielsen
+in linear RGB, Kubelka–Munk per linear-RGB channel as the plugin had before,
+other spectral recoveries) by cross-validation that leaves whole filaments
 out.  A measured colour always wins over any prediction
 (:func:`..palette.mix_lab`), and the swatch-card refit
 (:mod:`.calibration.refit`) adjusts the inputs of this same model.
 
 Predicting many mixes is one matrix product per step: the per-inlet spectra
-and ``K/S`` are computed once per set of inlet colours (:func:`prepare`).
+and ``K/S`` are computed once per set of inlet colours (:func:`prepare`), and
+:func:`predict_lab_sets` does the same for many sets of inlets at once.
 """
 
 from __future__ import annotations
