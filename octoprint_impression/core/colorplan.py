@@ -254,7 +254,7 @@ def plan_candidates(settings: Settings) -> tuple[PlanMix, ...]:
 
 #: Extra weight of ΔL* in the perceptual intent's choice and assignment of mixes
 #: (:func:`~.image.mapping.distance`); chosen from ``benchmarks/bench_plan.py``.
-PERCEPTUAL_LIGHTNESS_WEIGHT = 1.0
+PERCEPTUAL_LIGHTNESS_WEIGHT = 3.0
 
 
 def intent_targets(

@@ -172,7 +172,11 @@ def test_distinct_gives_every_cluster_its_own_mix():
         blues[:, i * 20 : (i + 1) * 20] = rgb
     image = LoadedImage.from_array(blues)
     near = make_color_plan(
-        image, _settings(placement={"width_mm": 12}, image={"k": 3, "palette_mode": "nearest"})
+        image,
+        _settings(
+            placement={"width_mm": 12},
+            image={"k": 3, "palette_mode": "nearest", "intent": "colorimetric"},
+        ),
     )
     dist = make_color_plan(
         image, _settings(placement={"width_mm": 12}, image={"k": 3, "palette_mode": "distinct"})

@@ -50,13 +50,15 @@ def test_perceptual_keeps_the_lightness_order_of_a_grey_ramp():
         return mix_l[plan.cells].mean(axis=0)
 
     lp = lightness_by_column(perceptual)
-    # Left to right the plan never gets darker, and it uses most of the printable range.
+    # Left to right the plan never gets darker, and it uses several steps of lightness.
     assert (np.diff(lp) >= -1e-6).all()
     assert len(perceptual.mixes) >= 4
     lc = lightness_by_column(colorimetric)
-    # The colorimetric plan puts every dark grey on the darkest mix: fewer steps in the darks.
-    dark = slice(0, lp.size // 3)
-    assert np.unique(np.round(lp[dark], 3)).size > np.unique(np.round(lc[dark], 3)).size
+    # The colorimetric plan piles the darks (and lights) beyond the gamut onto its ends;
+    # the perceptual one spreads the ramp over more of the printable range, more linearly.
+    assert np.ptp(lp) > np.ptp(lc)
+    position = np.arange(lp.size)
+    assert np.corrcoef(lp, position)[0, 1] > np.corrcoef(lc, position)[0, 1] + 0.05
 
 
 def test_the_perceptual_map_compresses_lightness_into_the_gamut_and_keeps_hue():

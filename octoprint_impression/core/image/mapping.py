@@ -21,11 +21,13 @@ Rendering intent (:func:`fit_perceptual`), as in colour management:
 "colorimetric" takes the picture's colours as they are (least ΔE00);
 "perceptual" first maps the picture into the printable gamut, so that darks
 and lights beyond what the filaments can mix keep their order instead of
-collapsing onto the darkest or lightest mix: the picture's lightness range is
-compressed linearly onto the gamut's, then each colour's chroma is compressed
-toward the gamut's hull at its lightness and hue (a soft knee: colours well
-inside the hull are kept), and hue is kept.  A picture that lies inside the
-gamut is left as it is.
+collapsing onto the darkest or lightest mix: the picture's tones beyond the
+gamut's lightness range are compressed into the outer :data:`LIGHTNESS_KNEE`
+of it at each end (the middle is kept), then each colour's chroma is scaled
+toward the gamut's hull at its lightness and hue where the picture reaches
+beyond it (colours well inside the hull are kept), and hue is kept.  A
+picture that lies inside the gamut is left as it is.  The plan then chooses
+and assigns mixes with lightness weighted up (:func:`distance`).
 """
 
 from __future__ import annotations
@@ -191,6 +193,9 @@ def choose_mixes(
 
 #: Share of the hull's chroma below which a colour's chroma is never changed.
 CHROMA_KNEE = 0.7
+#: Share of the gamut's lightness range at each end into which the picture's darker
+#: (lighter) tones are compressed; lightness between the two stays as it is.
+LIGHTNESS_KNEE = 0.3
 #: Below this volume (CIELAB units³) a gamut is taken as flat: chroma is kept.
 MIN_HULL_VOLUME = 100.0
 #: The picture's lightness range is taken between these weighted percentiles
@@ -247,11 +252,15 @@ class PerceptualMap:
     lightness_out: tuple[float, float]
     hull: Optional[np.ndarray]  # Optional, not `| None`: dataclass hints on Python 3.9
     reach: Optional[np.ndarray] = None
+    #: Piecewise-linear lightness map (input knots, output knots), or None: linear.
+    knots: Optional[tuple[tuple[float, ...], tuple[float, ...]]] = None
 
     def _lightness(self, lightness: np.ndarray) -> np.ndarray:
         (i_lo, i_hi), (o_lo, o_hi) = self.lightness_in, self.lightness_out
         if (o_lo, o_hi) == (i_lo, i_hi):
             return lightness
+        if self.knots is not None:
+            return np.interp(lightness, self.knots[0], self.knots[1])
         scale = (o_hi - o_lo) / (i_hi - i_lo) if i_hi > i_lo else 1.0
         # The 1 % beyond the percentiles is clipped onto the ends.
         return np.clip(o_lo + (lightness - i_lo) * scale, o_lo, o_hi)
@@ -294,10 +303,11 @@ def fit_perceptual(
     Returns
     -------
     PerceptualMap
-        Lightness: the picture's range (weighted 1st–99th percentile) goes linearly
-        onto itself clipped to the gamut's lightness range, widened to at least half
-        of the gamut's range when the picture lies mostly outside it; a range
-        inside the gamut is kept.  Chroma: in each hue sector where the picture
+        Lightness: the picture's range (weighted 1st–99th percentile) goes onto
+        itself clipped to the gamut's lightness range (widened to at least half of
+        the gamut's range when the picture lies mostly outside it), piecewise
+        linearly: only the tones beyond the gamut move, into the outer
+        :data:`LIGHTNESS_KNEE` of its range; a range inside the gamut is kept.  Chroma: in each hue sector where the picture
         reaches beyond the gamut's convex hull (its 99th percentile of chroma over
         the hull's chroma at the same lightness and hue), chroma above
         :data:`CHROMA_KNEE` of the hull is scaled linearly so that the reach lands
@@ -315,7 +325,8 @@ def fit_perceptual(
         # The picture lies (mostly) beyond one end of the gamut: keep some of its range.
         mid = min(max(0.5 * (o_lo + o_hi), g_lo + want / 2), g_hi - want / 2)
         o_lo, o_hi = mid - want / 2, mid + want / 2
-    lmap = PerceptualMap((i_lo, i_hi), (float(o_lo), float(o_hi)), None)
+    knots = _lightness_knots(i_lo, i_hi, float(o_lo), float(o_hi), g_hi - g_lo)
+    lmap = PerceptualMap((i_lo, i_hi), (float(o_lo), float(o_hi)), None, knots=knots)
     hull = None
     if gamut.shape[0] >= 5:
         try:
@@ -340,4 +351,24 @@ def fit_perceptual(
         w = w * weights[ok]
         if w.sum() > 0:
             reach[sector] = max(1.0, _weighted_percentile(ratio, w, CHROMA_PERCENTILE))
-    return PerceptualMap(lmap.lightness_in, lmap.lightness_out, hull, reach)
+    return PerceptualMap(lmap.lightness_in, lmap.lightness_out, hull, reach, knots)
+
+
+def _lightness_knots(
+    i_lo: float, i_hi: float, o_lo: float, o_hi: float, gamut_range: float
+) -> tuple[tuple[float, ...], tuple[float, ...]] | None:
+    """Knots that compress only the ends: lightness within the gamut, away from its
+    ends by :data:`LIGHTNESS_KNEE` of its range, is kept; None when that cannot be."""
+    knee = LIGHTNESS_KNEE * gamut_range
+    if knee <= 0:
+        return None
+    k_lo = o_lo + knee if i_lo < o_lo else i_lo
+    k_hi = o_hi - knee if i_hi > o_hi else i_hi
+    if not (i_lo <= k_lo < k_hi <= i_hi and o_lo <= k_lo and k_hi <= o_hi):
+        return None
+    xs, ys = [i_lo], [o_lo]
+    for x in (k_lo, k_hi, i_hi):
+        if x > xs[-1] + 1e-9:
+            xs.append(x)
+            ys.append(x if x in (k_lo, k_hi) else o_hi)
+    return tuple(xs), tuple(ys)
