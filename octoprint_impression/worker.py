@@ -147,11 +147,38 @@ class WarmWorker:
     """
 
     def __init__(self, release_after_s: float = DEFAULT_RELEASE_AFTER_S) -> None:
-        self.release_after_s = float(release_after_s)
+        self._release_after_s = float(release_after_s)
         self._lock = threading.Lock()
         self._proc: subprocess.Popen[bytes] | None = None
         self._stderr: _StderrTail | None = None
         self._idle_timer: threading.Timer | None = None
+
+    @property
+    def release_after_s(self) -> float:
+        return self._release_after_s
+
+    @release_after_s.setter
+    def release_after_s(self, seconds: float) -> None:
+        """A new quiet period; an idle child's countdown starts again with it."""
+        self._release_after_s = float(seconds)
+        if not self._lock.acquire(blocking=False):
+            return  # busy: the job's release starts the new countdown
+        try:
+            if self._proc is not None:
+                self._start_countdown()
+        finally:
+            self._lock.release()
+
+    def _start_countdown(self) -> None:
+        if self._idle_timer is not None:
+            self._idle_timer.cancel()
+            self._idle_timer = None
+        if self._release_after_s <= 0:
+            self._end_child()
+            return
+        self._idle_timer = threading.Timer(self._release_after_s, self._release_idle)
+        self._idle_timer.daemon = True
+        self._idle_timer.start()
 
     def acquire(
         self, timeout_s: float | None = None
@@ -174,12 +201,7 @@ class WarmWorker:
                 _kill(self._proc)
                 self._proc = None
             if self._proc is not None:
-                if self.release_after_s <= 0:
-                    self._end_child()
-                else:
-                    self._idle_timer = threading.Timer(self.release_after_s, self._release_idle)
-                    self._idle_timer.daemon = True
-                    self._idle_timer.start()
+                self._start_countdown()
         finally:
             self._lock.release()
 
