@@ -504,6 +504,11 @@ def _place_on_level_sets(pieces: list[_Piece], depth: np.ndarray) -> None:
         p.shift = shift
 
 
+#: Sample offsets of :func:`_inside`: a tenth of a cell each way, plus the
+#: half cell that turns ``floor`` into rounding to the nearest cell.
+_MARGIN = np.array([[-0.1, -0.1], [-0.1, 0.1], [0.1, -0.1], [0.1, 0.1]]) + 0.5
+
+
 def _inside(mask: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
     """True when the straight link ``a``→``b`` stays on cells of ``mask``.
 
@@ -513,14 +518,13 @@ def _inside(mask: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
     b = np.asarray(b, float)
     n = max(int(np.ceil(4 * float(np.hypot(*(b - a))))), 1) + 1
     pts = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+    # Cells of every sample shifted by ±0.1 in both axes (4 corners at once).
+    q = np.floor(pts[:, None, :] + _MARGIN[None, :, :]).astype(np.intp).reshape(-1, 2)
     rows, cols = mask.shape
-    for dr, dc in ((-0.1, -0.1), (-0.1, 0.1), (0.1, -0.1), (0.1, 0.1)):
-        q = np.floor(pts + (dr + 0.5, dc + 0.5)).astype(int)
-        np.clip(q[:, 0], 0, rows - 1, out=q[:, 0])
-        np.clip(q[:, 1], 0, cols - 1, out=q[:, 1])
-        if not mask[q[:, 0], q[:, 1]].all():
-            return False
-    return True
+    # The margin may step off the painting's edge: the edge cell stands in.
+    r = np.minimum(np.maximum(q[:, 0], 0), rows - 1)
+    c = np.minimum(np.maximum(q[:, 1], 0), cols - 1)
+    return bool(mask[r, c].all())
 
 
 def _nearest(entry: np.ndarray, pos: np.ndarray) -> tuple[tuple[int, int], float] | None:
