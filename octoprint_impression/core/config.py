@@ -39,6 +39,7 @@ __all__ = [
     "SwitchAheadParams",
     "ToolpathParams",
     "apply_overrides",
+    "field_schema",
     "papers_six",
     "parse_color",
     "settings_from_dict",
@@ -476,6 +477,53 @@ def settings_to_dict(settings: Settings) -> dict[str, Any]:
         return v
 
     return conv(settings)
+
+
+def field_schema() -> dict[str, dict[str, Any]]:
+    """Type, range and choices of every scalar setting, keyed by its dotted name.
+
+    The settings tab builds its inputs from this, so a type or range lives only
+    here, in the dataclass fields.  The palette and the spools (lists of
+    records) are not scalars and are left out.
+
+    Returns
+    -------
+    dict
+        ``{"image.k": {"type": "int", "optional": False, "min": 2, "max": 16}, ...}``;
+        ``type`` is ``int``, ``float``, ``bool``, ``choice`` (with ``choices``) or
+        ``text``; ``optional`` is True where ``None`` (empty) is allowed.
+
+    Examples
+    --------
+    >>> field_schema()["image.k"]
+    {'type': 'int', 'optional': False, 'min': 2, 'max': 16}
+    >>> field_schema()["toolpath.strategy"]["choices"]
+    ['contour', 'walk']
+    """
+    schema: dict[str, dict[str, Any]] = {}
+    for group in dataclasses.fields(Settings):
+        cls = get_type_hints(Settings)[group.name]
+        if not dataclasses.is_dataclass(cls) or group.name == "palette":
+            continue
+        hints = get_type_hints(cls)
+        for f in dataclasses.fields(cls):
+            hint, optional = hints[f.name], False
+            if get_origin(hint) is not None and type(None) in get_args(hint):
+                optional = True
+                hint = [a for a in get_args(hint) if a is not type(None)][0]
+            if hint not in (bool, int, float, str):
+                continue  # lists of records (edited by their own views)
+            meta = dict(f.metadata)
+            entry: dict[str, Any] = {"type": hint.__name__, "optional": optional}
+            if hint is str:
+                entry["type"] = "choice" if "choices" in meta else "text"
+            if "choices" in meta:
+                entry["choices"] = list(meta["choices"])
+            for bound in ("min", "max"):
+                if meta.get(bound) is not None:
+                    entry[bound] = meta[bound]
+            schema[f"{group.name}.{f.name}"] = entry
+    return schema
 
 
 def _parse_scalar(text: str) -> Any:

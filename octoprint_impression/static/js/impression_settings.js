@@ -12,9 +12,10 @@
 $(function () {
     var UI = window.ImpressionUI;
 
-    // Field specifications of every scalar setting edited in the tab. Type
-    // "int"/"float" must be numbers, "optfloat" may be empty (null), "choice"
-    // offers `choices`, "bool" is a checkbox, "text" a multi-line text.
+    // How the tab presents each scalar setting: label, unit, input step, help and,
+    // for a choice, the view model's list of display names. Its type, range and
+    // allowed choices come from the server (GET /api/plugin/impression "schema",
+    // built from core/config.py), so they are declared once.
     function fieldSpecs() {
         var mm = gettext("mm");
         var mms = gettext("mm/s");
@@ -26,7 +27,6 @@ $(function () {
                     key: "print.line_width_mm",
                     label: gettext("Line width"),
                     unit: mm,
-                    type: "float",
                     step: 0.01,
                     help: gettext(
                         "One extruded line; the print grid's cell is half of it."
@@ -36,69 +36,59 @@ $(function () {
                     key: "print.layer_height_mm",
                     label: gettext("Layer height"),
                     unit: mm,
-                    type: "float",
                     step: 0.01
                 },
                 {
                     key: "print.first_layer_height_mm",
                     label: gettext("First layer height"),
                     unit: mm,
-                    type: "float",
                     step: 0.01
                 },
-                {key: "print.layers", label: gettext("Layers"), type: "int", step: 1},
+                {key: "print.layers", label: gettext("Layers"), step: 1},
                 {
                     key: "print.nozzle_temp_c",
                     label: gettext("Nozzle temperature"),
                     unit: degC,
-                    type: "float",
                     step: 1
                 },
                 {
                     key: "print.bed_temp_c",
                     label: gettext("Bed temperature"),
                     unit: degC,
-                    type: "float",
                     step: 1
                 },
                 {
                     key: "print.print_speed_mm_s",
                     label: gettext("Print speed"),
                     unit: mms,
-                    type: "float",
                     step: 1
                 },
                 {
                     key: "print.first_layer_speed_mm_s",
                     label: gettext("First layer speed"),
                     unit: mms,
-                    type: "float",
                     step: 1
                 },
                 {
                     key: "print.travel_speed_mm_s",
                     label: gettext("Travel speed"),
                     unit: mms,
-                    type: "float",
                     step: 1
                 },
                 {
                     key: "print.filament_diameter_mm",
                     label: gettext("Filament diameter"),
                     unit: mm,
-                    type: "float",
                     step: 0.01
                 },
                 {
                     key: "print.flow",
                     label: gettext("Flow multiplier"),
-                    type: "float",
                     step: 0.01
                 },
                 {
                     key: "print.prime_line",
-                    label: gettext("Print a prime line first"),
-                    type: "bool"
+                    label: gettext("Print a prime line first")
                 }
             ],
             retraction: [
@@ -106,7 +96,6 @@ $(function () {
                     key: "retraction.points",
                     label: gettext("Retract ahead of a path's end"),
                     unit: points,
-                    type: "int",
                     step: 1,
                     help: gettext(
                         "Retraction starts this many points before the end of each path, so no blob is left where it stops (the paper: 15)."
@@ -116,21 +105,18 @@ $(function () {
                     key: "retraction.length_mm",
                     label: gettext("Retraction length"),
                     unit: mm,
-                    type: "float",
                     step: 0.1
                 },
                 {
                     key: "retraction.speed_mm_s",
                     label: gettext("Retraction speed"),
                     unit: mms,
-                    type: "float",
                     step: 1
                 },
                 {
                     key: "retraction.z_hop_mm",
                     label: gettext("Z-hop"),
                     unit: mm,
-                    type: "float",
                     step: 0.05
                 }
             ],
@@ -139,7 +125,6 @@ $(function () {
                     key: "switch_ahead.points_single",
                     label: gettext("Switch ahead to a single filament"),
                     unit: points,
-                    type: "int",
                     step: 1,
                     help: gettext(
                         "The next mix is commanded this many points before the current one ends, so the mixing chamber has flushed when the colour changes (the paper: 15)."
@@ -149,7 +134,6 @@ $(function () {
                     key: "switch_ahead.points_mixed",
                     label: gettext("Switch ahead to a mixed colour"),
                     unit: points,
-                    type: "int",
                     step: 1,
                     help: gettext(
                         "Blends need longer to settle in the chamber (the paper: 35)."
@@ -159,7 +143,6 @@ $(function () {
                     key: "switch_ahead.transition_volume_mm3",
                     label: gettext("Transition volume"),
                     unit: gettext("mm³"),
-                    type: "optfloat",
                     step: 0.1,
                     help: gettext(
                         "If set, replaces both point counts: the switch is made this volume ahead. Leave empty to use the points."
@@ -170,7 +153,6 @@ $(function () {
                 {
                     key: "image.k",
                     label: gettext("Colours in the plan"),
-                    type: "int",
                     step: 1,
                     help: gettext(
                         "How many colour regions the image is clustered into (2 to 16)."
@@ -179,58 +161,49 @@ $(function () {
                 {
                     key: "image.palette_mode",
                     label: gettext("Palette mode"),
-                    type: "choice",
                     choices: "paletteModes"
                 },
                 {
                     key: "image.superpixel_size_px",
                     label: gettext("Superpixel size"),
                     unit: gettext("cells"),
-                    type: "float",
                     step: 1
                 },
                 {
                     key: "image.compactness",
                     label: gettext("Superpixel compactness"),
-                    type: "float",
                     step: 0.5
                 },
                 {
                     key: "image.min_area_mm2",
                     label: gettext("Smallest region"),
                     unit: gettext("mm²"),
-                    type: "float",
                     step: 0.1
                 },
                 {
                     key: "image.auto_step",
                     label: gettext("Ratio step of the automatic palette"),
-                    type: "float",
                     step: 0.05
                 },
                 {
                     key: "image.max_pixels",
                     label: gettext("Largest image"),
                     unit: gettext("pixels"),
-                    type: "int",
                     step: 1000000
                 },
-                {key: "image.seed", label: gettext("Random seed"), type: "int", step: 1},
+                {key: "image.seed", label: gettext("Random seed"), step: 1},
                 {
                     key: "toolpath.strategy",
                     label: gettext("Toolpath strategy"),
-                    type: "choice",
                     choices: "strategies"
                 },
                 {
                     key: "toolpath.walk_lookahead",
-                    label: gettext("Walker looks ahead (5×5)"),
-                    type: "bool"
+                    label: gettext("Walker looks ahead (5×5)")
                 },
                 {
                     key: "toolpath.walk_max_back_steps",
                     label: gettext("Walker back steps at a dead end"),
-                    type: "int",
                     step: 1
                 }
             ],
@@ -239,7 +212,6 @@ $(function () {
                     key: "placement.width_mm",
                     label: gettext("Painting width"),
                     unit: mm,
-                    type: "optfloat",
                     step: 1,
                     help: gettext(
                         "Give the width or the height (the aspect ratio is kept); leave both empty to fit the bed."
@@ -249,21 +221,18 @@ $(function () {
                     key: "placement.height_mm",
                     label: gettext("Painting height"),
                     unit: mm,
-                    type: "optfloat",
                     step: 1
                 },
                 {
                     key: "placement.fit_margin_mm",
                     label: gettext("Margin when fitted to the bed"),
                     unit: mm,
-                    type: "float",
                     step: 1
                 },
                 {
                     key: "placement.center_x_mm",
                     label: gettext("Centre X"),
                     unit: mm,
-                    type: "optfloat",
                     step: 1,
                     help: gettext("Leave empty to centre the painting on the bed.")
                 },
@@ -271,62 +240,53 @@ $(function () {
                     key: "placement.center_y_mm",
                     label: gettext("Centre Y"),
                     unit: mm,
-                    type: "optfloat",
                     step: 1
                 },
                 {
                     key: "placement.mirror",
-                    label: gettext("Mirror left to right"),
-                    type: "bool"
+                    label: gettext("Mirror left to right")
                 }
             ],
             machine: [
                 {
                     key: "machine.dialect",
                     label: gettext("Firmware dialect"),
-                    type: "choice",
                     choices: "dialects"
                 },
                 {
                     key: "machine.first_vtool",
                     label: gettext("First virtual tool"),
-                    type: "int",
                     step: 1
                 },
                 {
                     key: "machine.bed_width_mm",
                     label: gettext("Bed width"),
                     unit: mm,
-                    type: "float",
                     step: 1
                 },
                 {
                     key: "machine.bed_depth_mm",
                     label: gettext("Bed depth"),
                     unit: mm,
-                    type: "float",
                     step: 1
                 },
                 {
                     key: "machine.max_height_mm",
                     label: gettext("Maximum height"),
                     unit: mm,
-                    type: "float",
                     step: 1
                 },
                 {
                     key: "machine.max_temp_c",
                     label: gettext("Highest allowed temperature"),
                     unit: degC,
-                    type: "float",
                     step: 1
                 },
                 {
                     key: "machine.start_gcode",
-                    label: gettext("Start G-code"),
-                    type: "text"
+                    label: gettext("Start G-code")
                 },
-                {key: "machine.end_gcode", label: gettext("End G-code"), type: "text"}
+                {key: "machine.end_gcode", label: gettext("End G-code")}
             ]
         };
     }
@@ -392,16 +352,67 @@ $(function () {
         self.id = "impression_setting_" + spec.key.replace(/\./g, "_");
         self.value = ko.observable();
         self.invalid = ko.observable(false);
-        self.options = spec.choices ? vm[spec.choices] : undefined;
+        self.errorText = ko.observable(""); // the server's reason after a refused save
+        // from the server's schema (core/config.py): "int", "float", "optfloat"
+        // (a number or empty), "bool", "choice" or "text"; undefined until it is known
+        self.type = ko.observable(undefined);
+        self.min = ko.observable(null);
+        self.max = ko.observable(null);
+        self.allowed = ko.observable(undefined); // the choices the server accepts
+        var names = spec.choices ? vm[spec.choices] : undefined;
+        self.options = ko.pureComputed(function () {
+            var list = ko.unwrap(names) || [];
+            var allowed = self.allowed();
+            if (!allowed) return list;
+            // in the server's order; a choice without a display name shows its id
+            return _.map(allowed, function (id) {
+                return _.find(list, {id: id}) || {id: id, name: id};
+            });
+        });
+        self.applySchema = function (entry) {
+            if (!entry) {
+                log.warn("Impression: the server knows no setting " + spec.key);
+                self.type(undefined);
+                return;
+            }
+            self.type(entry.type === "float" && entry.optional ? "optfloat" : entry.type);
+            self.min(entry.min === undefined ? null : entry.min);
+            self.max(entry.max === undefined ? null : entry.max);
+            self.allowed(entry.choices || undefined);
+        };
+        self.rangeText = ko.pureComputed(function () {
+            var lo = self.min(),
+                hi = self.max();
+            if (lo === null || hi === null) return "";
+            return _.sprintf(gettext("%(min)s to %(max)s"), {
+                min: UI.formatNumber(lo, 3),
+                max: UI.formatNumber(hi, 3)
+            });
+        });
         self.defaultText = ko.pureComputed(function () {
             var d = getPath(vm.defaults(), spec.key);
-            if (d === undefined || spec.type === "text" || spec.type === "bool")
-                return "";
+            var type = self.type();
+            if (d === undefined || type === "text" || type === "bool") return "";
             if (d === null) return gettext("Default: empty");
+            if (type === "choice") {
+                var option = _.find(self.options(), {id: d});
+                d = option ? option.name : d;
+            } else if (_.isNumber(d)) {
+                d = UI.formatNumber(d, 3);
+            }
             return _.sprintf(gettext("Default: %(value)s"), {value: d});
+        });
+        // number inputs show no digit grouping: large numbers are repeated grouped
+        self.groupedText = ko.pureComputed(function () {
+            var type = self.type();
+            if (type !== "int" && type !== "float" && type !== "optfloat") return "";
+            var v = Number(String(self.value() === null ? "" : self.value()).replace(",", "."));
+            if (!isFinite(v) || Math.abs(v) < 10000) return "";
+            return "= " + UI.formatNumber(v, 3);
         });
         self.value.subscribe(function () {
             self.invalid(false);
+            self.errorText("");
         });
     }
 
@@ -434,6 +445,7 @@ $(function () {
         self.measured = ko.observable(data.measured_color || "");
         self.measuredDate = ko.observable(data.measured_date || null);
         self.invalid = ko.observable(false); // named by a refused save
+        self.errorText = ko.observable(""); // the server's reason
         self.predictedRgb = ko.observable(undefined);
         self.measuredRgb = ko.observable(undefined);
 
@@ -512,6 +524,7 @@ $(function () {
 
     Mix.prototype.clearInvalid = function () {
         this.invalid(false);
+        this.errorText("");
         return true; // let knockout keep the event's default action
     };
 
@@ -569,6 +582,7 @@ $(function () {
         self.mixes = ko.observableArray([]);
         self.colorsError = ko.observable(undefined);
         self.apiError = ko.observable(undefined);
+        self.saveError = ko.observable(undefined); // a refused save, with the field's label
 
         var specs = fieldSpecs();
         self.groups = {};
@@ -616,7 +630,7 @@ $(function () {
                 var v = getPath(tree, field.key);
                 field.value(
                     v === null || v === undefined
-                        ? field.type === "bool"
+                        ? field.type() === "bool"
                             ? false
                             : ""
                         : v
@@ -641,7 +655,8 @@ $(function () {
         self.toTree = function () {
             var tree = {};
             _.each(self.fields, function (field) {
-                setPath(tree, field.key, toTyped(field.type, field.value()));
+                if (!field.type()) return; // not a setting the server knows
+                setPath(tree, field.key, toTyped(field.type(), field.value()));
             });
             tree.palette = self.paletteData();
             return tree;
@@ -659,13 +674,17 @@ $(function () {
         };
 
         self.requestMeta = function () {
-            if (!OctoPrint.plugins.impression) return;
-            OctoPrint.plugins.impression
+            if (!OctoPrint.plugins.impression) return $.Deferred().reject().promise();
+            return OctoPrint.plugins.impression
                 .get()
                 .done(function (data) {
                     self.apiError(undefined);
                     self.defaults(data.defaults || {});
                     self.dialects(data.dialects || []);
+                    var schema = data.schema || {};
+                    _.each(self.fields, function (field) {
+                        field.applySchema(schema[field.key]);
+                    });
                 })
                 .fail(function (xhr) {
                     self.apiError(UI.errorText(xhr));
@@ -801,65 +820,111 @@ $(function () {
         // ------------------------------------------------------------ OctoPrint callbacks
 
         self.onStartup = function () {
-            // report refused saves; OctoPrint's settings dialog keeps itself open silently
-            var originalSave = self.settingsViewModel.saveData;
-            self.settingsViewModel.saveData = function () {
-                var sentOurs = false;
-                var beforeSave = function () {
-                    sentOurs = self._dirtyAtSave;
-                };
-                self.settingsViewModel.settingsDialog.one("beforeSave", beforeSave);
-                var promise = originalSave.apply(self.settingsViewModel, arguments);
-                self.settingsViewModel.settingsDialog.off("beforeSave", beforeSave);
-                if (promise && promise.fail) {
-                    promise.fail(function (xhr) {
-                        if (!sentOurs) return;
-                        var message = UI.errorText(xhr);
-                        self.markInvalid(message);
-                        UI.notifyError(gettext("Impression settings not saved"), message);
-                    });
-                }
-                return promise;
-            };
+            // Report refused saves: OctoPrint's settings dialog stays open silently and has
+            // no "save failed" callback for view models, so listen to jQuery's public
+            // ajaxError for the settings POST instead of wrapping settingsViewModel.saveData.
+            $(document).on("ajaxError", function (event, xhr, request) {
+                if (!request || String(request.type).toUpperCase() !== "POST") return;
+                if (!/api\/settings(\?|$)/.test(request.url || "")) return;
+                if (!self._dirtyAtSave || !xhr || xhr.status !== 400) return;
+                var problem = self.markInvalid(UI.errorText(xhr));
+                UI.notifyError(gettext("Impression settings not saved"), problem);
+            });
         };
 
-        /** Mark the fields the server's message names, and show the first one. */
-        self.markInvalid = function (message) {
-            var first;
-            _.each(self.fields, function (field) {
-                if (message && message.indexOf(field.key) >= 0) {
-                    field.invalid(true);
-                    first = first || field;
-                }
-            });
-            var mixMatch = /palette\.mixes\[(\d+)\]/.exec(message || "");
-            var mix = mixMatch && self.mixes()[parseInt(mixMatch[1], 10)];
-            if (mix) {
-                mix.invalid(true);
-                $(
-                    '#settings_plugin_impression a[href="#impression_settings_palette"]'
-                ).tab("show");
-                return;
+        /**
+         * The label of the setting the server names (``palette.mixes[0].ratios``) and the
+         * field or mix to mark; internal keys are for the log, not for the user.
+         */
+        self.describeKey = function (key) {
+            var m = /^palette\.mixes\[(\d+)\](?:\.(\w+))?$/.exec(key);
+            if (m) {
+                var index = parseInt(m[1], 10);
+                var mix = self.mixes()[index];
+                var parts = {
+                    ratios: gettext("shares of the inlets"),
+                    name: gettext("name"),
+                    measured_color: gettext("measured colour"),
+                    measured_date: gettext("measurement date")
+                };
+                var label = _.sprintf(gettext("Mix %(number)d (%(name)s)"), {
+                    number: index + 1,
+                    name: mix ? mix.name() : "?"
+                });
+                if (m[2]) label += ", " + (parts[m[2]] || m[2]);
+                return {label: label, mix: mix};
             }
-            if (!first) return;
+            m = /^palette\.inlets\[(\d+)\](?:\.(\w+))?$/.exec(key);
+            if (m) {
+                var inlet = self.inlets()[parseInt(m[1], 10)];
+                return {
+                    label: _.sprintf(gettext("Inlet %(number)d (%(name)s)"), {
+                        number: parseInt(m[1], 10) + 1,
+                        name: inlet ? inlet.name() : "?"
+                    }),
+                    palette: true
+                };
+            }
+            var named = {
+                "palette.inlets": gettext("Inlets"),
+                "palette.mixes": gettext("Mixes"),
+                placement: gettext("Size and position")
+            };
+            if (named[key]) return {label: named[key], palette: key.indexOf("palette") === 0};
+            var field = self.field(key);
+            if (field) return {label: field.label, field: field};
+            return {label: key};
+        };
+
+        /**
+         * Mark the field or mix the server's message names and show it; returns the
+         * message to show the user: the field's label and the reason.
+         */
+        self.markInvalid = function (message) {
+            message = message || "";
+            var m = /plugins\.impression\.([\w.\[\]]+):\s*([\s\S]*)$/.exec(message);
+            if (!m) return message;
+            var reason = m[2].trim();
+            var about = self.describeKey(m[1]);
+            var text = _.sprintf(gettext("%(setting)s: %(reason)s"), {
+                setting: about.label,
+                reason: reason
+            });
+            self.saveError(text);
+            if (about.mix || about.palette) {
+                if (about.mix) {
+                    about.mix.invalid(true);
+                    about.mix.errorText(reason);
+                }
+                $('#settings_plugin_impression a[href="#impression_settings_palette"]').tab(
+                    "show"
+                );
+                return text;
+            }
+            if (!about.field) return text;
+            about.field.invalid(true);
+            about.field.errorText(reason);
             var element = $(
-                '#settings_plugin_impression [data-impression-field="' + first.key + '"]'
+                '#settings_plugin_impression [data-impression-field="' + about.field.key + '"]'
             );
             var pane = element.closest(".tab-pane").attr("id");
-            if (pane)
-                $('#settings_plugin_impression a[href="#' + pane + '"]').tab("show");
+            if (pane) $('#settings_plugin_impression a[href="#' + pane + '"]').tab("show");
             element.find("input, select, textarea").first().focus();
+            return text;
         };
 
         self.onSettingsShown = function () {
             var current = self.pluginSettings();
             if (!current) return;
-            self.requestMeta();
-            self.fromTree(ko.mapping.toJS(current));
+            // the field types come with the meta data: load the values once they are known
+            self.requestMeta().always(function () {
+                self.fromTree(ko.mapping.toJS(current));
+            });
         };
 
         self.onSettingsBeforeSave = function () {
             self._dirtyAtSave = false;
+            self.saveError(undefined);
             var target = self.pluginSettings();
             if (!self.loaded() || !target) return;
             var before = JSON.stringify(ko.mapping.toJS(target));
