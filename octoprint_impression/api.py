@@ -4,7 +4,7 @@ Every request is checked against a permission here (the core only refuses
 anonymous callers because ``is_api_protected`` is True):
 
 ==================================  ==========================================
-``GET``                             PREVIEW: dialects, defaults, profile keys
+``GET``                             PREVIEW: dialects, defaults, keys, schema
 ``GET ?job=<id>``                   PREVIEW: a preview job's state and result
 ``GET ?slicing=<gcode path>``       SLICE: the last slicing event for a target
 ``POST colors``                     PREVIEW: predicted/measured mix colours
@@ -37,7 +37,7 @@ from octoprint.access.permissions import Permissions
 
 from . import settings as plugin_settings
 from .calibration_api import CALIBRATION_COMMANDS, worker_error_response
-from .core.config import DIALECTS, settings_from_dict, settings_to_dict
+from .core.config import DIALECTS, field_schema, settings_from_dict, settings_to_dict
 from .core.errors import ConfigError
 from .slicer import PROFILE_KEYS, build_settings
 
@@ -206,6 +206,8 @@ class ImpressionApi:
                 "dialects": dialects(),
                 "defaults": plugin_settings.defaults(),
                 "profile_keys": list(PROFILE_KEYS),
+                # types, ranges and choices of the settings tab's fields (core.config owns them)
+                "schema": field_schema(),
             }
         )
 
