@@ -207,7 +207,14 @@ def test_settings_invalid_value_is_reported_and_not_saved(
 
     notice = page.locator(".ui-pnotify", has_text="Impression settings not saved")
     notice.wait_for()
-    assert "image.k" in notice.inner_text()
+    # the field's label and the reason, not the internal key
+    assert "Colours in the plan: must be at most 16" in notice.inner_text()
+    assert "image.k" not in notice.inner_text() and "plugins." not in notice.inner_text()
+    summary = page.locator("#settings_plugin_impression .impression-save-error")
+    assert "Colours in the plan: must be at most 16" in summary.inner_text()
+    reason = page.locator('[data-impression-field="image.k"] .impression-field-error')
+    assert reason.is_visible() and "must be at most 16" in reason.inner_text()
+    assert not_cut_off(page, "#settings_plugin_impression .impression-save-error")
     # the dialog stays open with the user's edit, the field is marked
     assert page.locator("#settings_dialog").is_visible()
     assert field.input_value() == "99"
@@ -216,6 +223,13 @@ def test_settings_invalid_value_is_reported_and_not_saved(
         page.locator('[data-impression-field="image.k"]').get_attribute("class") or ""
     )
     assert plugin_settings(octoprint_server)["image"]["k"] == k_before
+
+
+def not_cut_off(page: Any, selector: str) -> bool:
+    """Whether the element's text fits inside it (nothing clipped or scrolled away)."""
+    return page.locator(selector).evaluate(
+        "el => el.scrollWidth <= el.clientWidth + 1 && el.scrollHeight <= el.clientHeight + 1"
+    )
 
 
 def test_settings_mix_without_any_ratio_is_refused(
@@ -230,8 +244,12 @@ def test_settings_mix_without_any_ratio_is_refused(
     page.click('#settings_dialog [data-test-id="settings-save"]')
     notice = page.locator(".ui-pnotify", has_text="Impression settings not saved")
     notice.wait_for()
-    assert "palette.mixes[1]" in notice.inner_text()
+    name = card.locator(".impression-mix-name").input_value()
+    expected = f"Mix 2 ({name}), shares of the inlets: at least one ratio must be above zero"
+    assert expected in notice.inner_text()
+    assert "palette.mixes" not in notice.inner_text()
     assert "impression-mix-invalid" in (card.get_attribute("class") or "")
+    assert "at least one ratio" in card.locator(".impression-mix-error").inner_text()
     assert plugin_settings(octoprint_server)["palette"] == restore_settings["palette"]
     ratios.nth(0).fill("100")
     ratios.nth(0).dispatch_event("input")

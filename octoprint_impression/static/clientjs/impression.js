@@ -132,6 +132,56 @@
         return this.base.simpleApiCommand(PLUGIN, "fix_delivery", data, opts);
     };
 
+    // ------------------------------------------------------------------ calibration
+
+    /** The calibration state: jobs made, the measured mixes, the key table. */
+    OctoPrintImpressionClient.prototype.calibrationState = function (opts) {
+        return this.base.simpleApiCommand(PLUGIN, "calibration_state", {}, opts);
+    };
+
+    /** Make (and with ``print`` start) the calibration job ``kind`` ("swatches", ...). */
+    OctoPrintImpressionClient.prototype.calibrationJob = function (kind, print, opts) {
+        return this.base.simpleApiCommand(
+            PLUGIN,
+            "calibration_job",
+            {kind: kind, print: !!print},
+            opts
+        );
+    };
+
+    /** Store a ladder row's settings (dotted keys) in the plugin settings. */
+    OctoPrintImpressionClient.prototype.calibrationApply = function (settings, opts) {
+        return this.base.simpleApiCommand(
+            PLUGIN,
+            "calibration_apply",
+            {settings: settings},
+            opts
+        );
+    };
+
+    /** Store measured mix colours ({name: colour}); ``refit`` the mixing model too. */
+    OctoPrintImpressionClient.prototype.calibrationMeasure = function (colors, refit, opts) {
+        return this.base.simpleApiCommand(
+            PLUGIN,
+            "calibration_measure",
+            {colors: colors, refit: !!refit},
+            opts
+        );
+    };
+
+    /**
+     * Read the swatch card in a photo (a File); ``extra`` holds reference_color and
+     * optionally corners ("x,y;x,y;x,y;x,y"). Resolves like OctoPrint's upload.
+     */
+    OctoPrintImpressionClient.prototype.calibrationPhoto = function (file, extra) {
+        return this.base.upload(
+            this.base.getBlueprintUrl(PLUGIN) + "calibration/photo",
+            file,
+            file.name,
+            extra || {}
+        );
+    };
+
     OctoPrintClient.registerPluginComponent(PLUGIN, OctoPrintImpressionClient);
     return OctoPrintImpressionClient;
 });

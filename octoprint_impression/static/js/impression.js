@@ -2,12 +2,12 @@
  * Impression: open OctoPrint's slicing dialog for dropped or uploaded images.
  *
  * OctoPrint's files view model opens the slicing dialog after an upload only
- * for ".stl" (files.js _handleUploadDone). Its onStartup hands that function
- * to jQuery-File-Upload as the "done" callback, so it is wrapped here, in the
- * constructor, which runs before any onStartup. The dialog itself is wrapped
- * too, so that it comes up with the Impression slicer and its default profile
- * chosen whenever it is shown for an image, also from the file list's slice
- * button.
+ * for ".stl" (files.js _handleUploadDone); this view model listens to the
+ * upload widget's "fileuploaddone" event and opens it for images. The
+ * dialog's public show() is wrapped, so that it comes up with the Impression
+ * slicer and its default profile chosen whenever it is shown for an image,
+ * also from the file list's slice button (the slicing view model has no
+ * "shown" callback to hook into instead).
  */
 $(function () {
     var UI = window.ImpressionUI;
@@ -89,16 +89,18 @@ $(function () {
             }
         };
 
-        var originalUploadDone = self.files._handleUploadDone;
-        self.files._handleUploadDone = function (e, data) {
-            originalUploadDone.apply(self.files, arguments);
-
-            var files = data && data.result && data.result.files;
-            if (!files || !files.local) return;
-            var path = files.local.path;
-            if (UI.isImagePath(path)) {
-                self.slicing.show("local", path, true);
-            }
+        // jQuery-File-Upload triggers "fileuploaddone" on the file list's upload widget
+        // and then calls the "done" option OctoPrint passes, so OctoPrint's own handler
+        // stays untouched.
+        self.onStartup = function () {
+            $("#gcode_upload").on("fileuploaddone", function (e, data) {
+                var files = data && data.result && data.result.files;
+                if (!files || !files.local) return;
+                var path = files.local.path;
+                if (UI.isImagePath(path)) {
+                    self.slicing.show("local", path, true);
+                }
+            });
         };
     }
 

@@ -9,7 +9,6 @@
  */
 $(function () {
     var UI = window.ImpressionUI;
-    var PLUGIN = "impression";
 
     // ------------------------------------------------------------------ colour
 
@@ -227,11 +226,13 @@ $(function () {
             return Date.now() < self._ownStoreUntil;
         };
 
-        var api = function (command, data) {
-            if (command === "calibration_apply" || command === "calibration_measure") {
-                self._ownStoreUntil = Date.now() + 10000;
-            }
-            return OctoPrint.simpleApiCommand(PLUGIN, command, data || {});
+        // every call goes through the client component (clientjs/impression.js)
+        var client = function () {
+            return OctoPrint.plugins.impression;
+        };
+        var storing = function () {
+            // our own stores fire SettingsUpdated: see onSettingsPreventRefresh
+            self._ownStoreUntil = Date.now() + 10000;
         };
         var fail = function (title) {
             return function (xhr) {
@@ -299,7 +300,8 @@ $(function () {
             self.storedSettings(
                 ko.mapping.toJS(self.settingsViewModel.settings.plugins.impression)
             );
-            return api("calibration_state")
+            return client()
+                .calibrationState()
                 .done(function (state) {
                     self.jobs(state.jobs || {});
                     self.loadPalette();
@@ -321,7 +323,8 @@ $(function () {
 
         self.make = function (kind, print) {
             self.busy(true);
-            api("calibration_job", {kind: kind, print: !!print})
+            client()
+                .calibrationJob(kind, print)
                 .done(function (body) {
                     var jobs = _.clone(self.jobs());
                     jobs[kind] = {
@@ -360,7 +363,9 @@ $(function () {
 
         self.useRow = function (row) {
             self.busy(true);
-            api("calibration_apply", {settings: row.apply})
+            storing();
+            client()
+                .calibrationApply(row.apply)
                 .done(function () {
                     new PNotify({
                         title: gettext("Setting stored"),
@@ -387,7 +392,9 @@ $(function () {
                 if (m.changed()) colors[m.name] = m.input().trim();
             });
             self.busy(true);
-            api("calibration_measure", {colors: colors, refit: !!self.refit()})
+            storing();
+            client()
+                .calibrationMeasure(colors, self.refit())
                 .done(function (body) {
                     _.each(body.compare || [], function (row) {
                         var mix = _.findWhere(self.mixes(), {name: row.name});
@@ -489,12 +496,8 @@ $(function () {
                 }).join(";");
             }
             self.busy(true);
-            OctoPrint.upload(
-                OctoPrint.getBlueprintUrl(PLUGIN) + "calibration/photo",
-                self.photoFile,
-                self.photoFile.name,
-                extra
-            )
+            client()
+                .calibrationPhoto(self.photoFile, extra)
                 .done(function (result) {
                     var body = result[0];
                     self.rectifiedUrl(body.preview);

@@ -63,12 +63,29 @@
 
     // ------------------------------------------------------------------ formatting
 
+    /**
+     * The language of OctoPrint's UI (its global LOCALE: the user's choice, else the
+     * browser's), so numbers read like the words around them: "50,000,000" in
+     * English, "50.000.000" and "0,4" in German.
+     */
+    UI.locale = function () {
+        var locale = global.LOCALE;
+        if (!locale || locale === "_default") return undefined; // the browser's
+        return String(locale).replace("_", "-");
+    };
+
     UI.formatNumber = function (value, digits) {
-        if (value === undefined || value === null || isNaN(value)) return "–";
-        return Number(value).toLocaleString(undefined, {
+        if (value === undefined || value === null || value === "" || isNaN(value))
+            return "–";
+        var options = {
             maximumFractionDigits: digits === undefined ? 0 : digits,
             minimumFractionDigits: 0
-        });
+        };
+        try {
+            return Number(value).toLocaleString(UI.locale(), options);
+        } catch (e) {
+            return Number(value).toLocaleString(undefined, options); // unknown locale tag
+        }
     };
 
     UI.formatDuration = function (seconds) {
