@@ -19,6 +19,32 @@ Prints markdown tables:
    SLIC/SLICO on the same grids (time, superpixels, boundary recall on a
    synthetic image with known edges, colour error, and the plan's ΔE00).
 
+   Measured on the same grids (``benchmarks/bench_plan.py --only-slic --repeat 5``;
+   photos from skimage.data; 23-cell superpixels, compactness 10; boundary
+   recall within one cell on a synthetic image of flat Voronoi cells plus noise;
+   "ΔE00 to mean" is each cell against its superpixel's mean colour; CPU
+   seconds, medians of 5, because the 2-core machine was shared and wall times
+   swung by 3×)::
+
+       grid       method     CPU s  superpixels  recall  ΔE00 to mean  plan ΔE00  merged
+       250×187    skimage    0.066      1658      0.998      2.92        21.4        3
+       250×187    cv2-slic   0.052      1811      0.999      2.54        21.3       12
+       250×187    cv2-slico  0.064      1834      0.989      3.00        21.3        2
+       500×500    skimage    0.363      9222      0.997      2.49        27.2       47
+       500×500    cv2-slic   0.268      9824      0.999      2.15        27.1       70
+       500×500    cv2-slico  0.356      9939      0.990      2.67        27.2       31
+       1000×1000  skimage    1.44      38567      0.999      1.79        27.1       60
+       1000×1000  cv2-slic   1.60      39753      0.999      1.59        27.1      134
+       1000×1000  cv2-slico  2.03      39807      0.993      1.87        27.2       54
+
+   They tie on time, boundary recall and the plan's colour error; OpenCV's SLIC
+   has a lower error to the superpixel mean partly because it makes 6-9 % more
+   superpixels, and it leaves two to four times as many small regions to merge.  We
+   keep **scikit-image**: it segments only the painted cells (a ``mask``;
+   OpenCV's segments transparent cells too) and its compactness is on the
+   documented CIELAB scale of the ``image.compactness`` setting.  The OpenCV
+   variants live here (:func:`slic_with`), not in the plugin.
+
 Targets (issue 3): plan process ≤ 2× the baseline process; peak RSS ≤ 250 MB
 at 500×500; plan ΔE00 within 15 % of the per-pixel baseline; auto ≥ 20 %
 lower ΔE00 than the fixed six on photographs.
@@ -27,6 +53,7 @@ lower ΔE00 than the fixed six on photographs.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import sys
@@ -67,7 +94,7 @@ BASELINE = """
 import sys, numpy, cv2, skimage, PIL, scipy
 from PIL import Image
 from octoprint_impression.core import color
-from octoprint_impression.core.image.segment import superpixels, DEFAULT_METHOD
+from octoprint_impression.core.image.segment import superpixels
 rgb = numpy.asarray(Image.open(sys.argv[1]).convert("RGB"), dtype=numpy.float32) / 255
 lab = color.srgb_to_lab(rgb)
 sp = superpixels(lab, numpy.ones(lab.shape[:2], bool), size_px=23.0, compactness=10.0)
@@ -570,6 +597,32 @@ def _boundaries(lab: np.ndarray) -> np.ndarray:
     return b
 
 
+#: The SLIC implementations compared: the plugin's and OpenCV's two.
+SLIC_METHODS = ("skimage", "cv2-slic", "cv2-slico")
+
+
+def slic_with(
+    method: str, lab: np.ndarray, paint: np.ndarray, *, size_px: float, compactness: float
+) -> segment.Superpixels:
+    """Superpixels by ``method``: the plugin's (:func:`segment.superpixels`) or
+    OpenCV's ``ximgproc`` SLIC / SLICO (its ``ruler`` given the same compactness)."""
+    import cv2
+
+    if method == "skimage":
+        return segment.superpixels(lab, paint, size_px=size_px, compactness=compactness)
+    algo = cv2.ximgproc.SLICO if method == "cv2-slico" else cv2.ximgproc.SLIC
+    region = max(2, round(float(np.sqrt(size_px))))
+    engine = cv2.ximgproc.createSuperpixelSLIC(
+        np.ascontiguousarray(lab, np.float32),
+        algorithm=algo,
+        region_size=region,
+        ruler=float(compactness),
+    )
+    engine.iterate(10)
+    engine.enforceLabelConnectivity(25)
+    return segment.superpixels_from_labels(engine.getLabels(), lab, paint)
+
+
 def bench_slic(repeat: int, quick: bool) -> None:
     import cv2
 
@@ -582,11 +635,11 @@ def bench_slic(repeat: int, quick: bool) -> None:
         true_b = _boundaries(truth)
         image = LoadedImage.from_array(test_image(photo, (cols, nrows)))
         settings = settings_from_dict({"placement": {"width_mm": cols * PITCH_MM}})
-        for method in segment.METHODS:
+        for method in SLIC_METHODS:
             times, cpu = [], []
             for _ in range(repeat):
                 t0, c0 = time.perf_counter(), time.process_time()
-                sp = segment.superpixels(lab, paint, size_px=23, compactness=10, method=method)
+                sp = slic_with(method, lab, paint, size_px=23, compactness=10)
                 times.append(time.perf_counter() - t0)
                 cpu.append(time.process_time() - c0)
             rng = np.random.default_rng(0)
@@ -594,15 +647,16 @@ def bench_slic(repeat: int, quick: bool) -> None:
                 lab.shape[0] * lab.shape[1], min(lab.size // 3, 200_000), replace=False
             )
             err = color.delta_e00(lab.reshape(-1, 3)[idx], sp.mean_lab[sp.labels.ravel()[idx]])
-            ssp = segment.superpixels(synth, synth_paint, size_px=23, compactness=10, method=method)
+            ssp = slic_with(method, synth, synth_paint, size_px=23, compactness=10)
             near = cv2.dilate(_boundaries(ssp.labels).astype(np.uint8), np.ones((3, 3), np.uint8))
             recall = float((true_b & (near > 0)).sum() / true_b.sum())
-            old = colorplan_module.DEFAULT_METHOD
-            colorplan_module.DEFAULT_METHOD = method
+            # The plan made with this SLIC: the colour-plan stage's one call swapped.
+            old = colorplan_module.superpixels
+            colorplan_module.superpixels = functools.partial(slic_with, method)
             try:
                 plan = make_color_plan(image, settings)
             finally:
-                colorplan_module.DEFAULT_METHOD = old
+                colorplan_module.superpixels = old
             rows.append(
                 [
                     label,
@@ -653,7 +707,7 @@ def main() -> None:
         bench_suggest(args.repeat, args.quick)
         return
     print(
-        f"Colour-plan benchmark; SLIC in use: {segment.DEFAULT_METHOD}; "
+        "Colour-plan benchmark; SLIC in use: skimage; "
         f"{os.cpu_count()} CPUs; median of {args.repeat}\n"
     )
     with tempfile.TemporaryDirectory(prefix="bench-plan-") as tmp:

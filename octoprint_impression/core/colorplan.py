@@ -53,7 +53,7 @@ from .image.mapping import (
 )
 from .image.order import color_order
 from .image.quantize import weighted_kmeans
-from .image.segment import DEFAULT_METHOD, Superpixels, superpixels
+from .image.segment import Superpixels, superpixels
 from .palette import gamut_mixes, palette_colors, plan_mixes
 from .plan import NO_PAINT, ColorPlan, PlanMix
 from .progress import Progress
@@ -237,7 +237,6 @@ def prepare_picture(
         paint,
         size_px=opts.superpixel_size_px,
         compactness=opts.compactness,
-        method=DEFAULT_METHOD,
     )
     stages.stop()
     if times is not None:
@@ -426,7 +425,6 @@ def make_color_plan(
         "source_size": list(prepared.source_size),
         "palette_mode": opts.palette_mode,
         "intent": opts.intent,
-        "slic": DEFAULT_METHOD,
         "superpixels": sp.count,
         "clusters": n_clusters,
         "regions_merged": int(merged),

@@ -1,45 +1,23 @@
 """SLIC superpixels in CIELAB, and their sizes and mean colours.
 
-Which SLIC: scikit-image's ``slic`` and OpenCV's ``ximgproc`` SLIC / SLICO were
-measured on the same grids (``benchmarks/bench_plan.py --only-slic --repeat 5``;
-photos from skimage.data; 23-cell superpixels, compactness 10; boundary
-recall within one cell on a synthetic image of flat Voronoi cells plus noise;
-"ΔE00 to mean" is each cell against its superpixel's mean colour; CPU
-seconds, medians of 5, because the 2-core machine was shared and wall times
-swung by 3×)::
-
-    grid       method     CPU s  superpixels  recall  ΔE00 to mean  plan ΔE00  merged
-    250×187    skimage    0.066      1658      0.998      2.92        21.4        3
-    250×187    cv2-slic   0.052      1811      0.999      2.54        21.3       12
-    250×187    cv2-slico  0.064      1834      0.989      3.00        21.3        2
-    500×500    skimage    0.363      9222      0.997      2.49        27.2       47
-    500×500    cv2-slic   0.268      9824      0.999      2.15        27.1       70
-    500×500    cv2-slico  0.356      9939      0.990      2.67        27.2       31
-    1000×1000  skimage    1.44      38567      0.999      1.79        27.1       60
-    1000×1000  cv2-slic   1.60      39753      0.999      1.59        27.1      134
-    1000×1000  cv2-slico  2.03      39807      0.993      1.87        27.2       54
-
-They tie on time, boundary recall and the plan's colour error; OpenCV's SLIC
-has a lower error to the superpixel mean partly because it makes 6-9 % more
-superpixels, and it leaves two to four times as many small regions to merge.  We
-keep **scikit-image**: it segments only the painted cells (a ``mask``;
-OpenCV's segments transparent cells too) and its compactness is on the
-documented CIELAB scale of the ``image.compactness`` setting.  The OpenCV
-variants stay selectable for benchmarks.
+Which SLIC: scikit-image's ``slic``.  OpenCV's ``ximgproc`` SLIC / SLICO tie
+with it on time, boundary recall and the plan's colour error
+(``benchmarks/bench_plan.py --only-slic``, whose docstring keeps the measured
+table), but scikit-image segments only the painted cells (OpenCV segments
+transparent ones too) and its compactness is on the documented CIELAB scale of
+the ``image.compactness`` setting.  :func:`superpixels_from_labels` turns any
+labelling into :class:`Superpixels`, so the benchmark's OpenCV variants share
+everything after the segmentation.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 from skimage.segmentation import slic
 
-__all__ = ["DEFAULT_METHOD", "METHODS", "Superpixels", "superpixels"]
-
-METHODS = ("skimage", "cv2-slic", "cv2-slico")
-DEFAULT_METHOD = "skimage"
+__all__ = ["Superpixels", "superpixels", "superpixels_from_labels"]
 
 
 @dataclass(frozen=True)
@@ -75,7 +53,6 @@ def superpixels(
     *,
     size_px: float,
     compactness: float,
-    method: str = DEFAULT_METHOD,
 ) -> Superpixels:
     """Group the grid's cells into SLIC superpixels of about ``size_px`` cells.
 
@@ -92,12 +69,8 @@ def superpixels(
         15 % fewer superpixels than that (the paper's 250×187 grid: about
         1,700 instead of 2,033).
     compactness
-        SLIC's balance of colour against space (scikit-image's scale; OpenCV's
-        ``ruler`` is given the same value).
-    method
-        ``"skimage"`` (:func:`skimage.segmentation.slic`) or ``"cv2-slic"`` /
-        ``"cv2-slico"`` (``cv2.ximgproc``).  SLIC's seeds lie on a regular
-        grid, so both are deterministic.
+        SLIC's balance of colour against space (scikit-image's CIELAB scale).
+        SLIC's seeds lie on a regular grid, so the result is deterministic.
 
     Returns
     -------
@@ -106,51 +79,45 @@ def superpixels(
     painted = int(paint.sum())
     n_segments = max(1, round(painted / size_px))
     lab32 = np.ascontiguousarray(lab, np.float32)
-    if method == "skimage":
-        # slic() rescales its input to 0..1 by the global min/max; dividing
-        # the compactness by that range keeps it on the CIELAB scale that
-        # scikit-image documents for its own RGB -> Lab conversion.
-        values = lab32[paint]
-        span = float(values.max() - values.min()) or 1.0
-        masked = not paint.all()
-        if masked:
-            # slic(mask=…) seeds by clustering the mask's coordinates, which took
-            # 20 s and 700 MB for a 500×390 grid with a transparent border.  Instead
-            # the unpainted cells take their nearest painted colour, SLIC runs on the
-            # whole grid (painted cells: n_segments as before), and each superpixel is
-            # cut to its connected painted parts below.
-            from scipy import ndimage
+    # slic() rescales its input to 0..1 by the global min/max; dividing
+    # the compactness by that range keeps it on the CIELAB scale that
+    # scikit-image documents for its own RGB -> Lab conversion.
+    values = lab32[paint]
+    span = float(values.max() - values.min()) or 1.0
+    masked = not paint.all()
+    if masked:
+        # slic(mask=…) seeds by clustering the mask's coordinates, which took
+        # 20 s and 700 MB for a 500×390 grid with a transparent border.  Instead
+        # the unpainted cells take their nearest painted colour, SLIC runs on the
+        # whole grid (painted cells: n_segments as before), and each superpixel is
+        # cut to its connected painted parts below.
+        from scipy import ndimage
 
-            nearest = ndimage.distance_transform_edt(
-                ~paint, return_distances=False, return_indices=True
-            )
-            lab32 = lab32[nearest[0], nearest[1]]
-            n_segments = max(1, round(n_segments * paint.size / painted))
-        raw = slic(
-            lab32,
-            n_segments=n_segments,
-            compactness=compactness / span,
-            convert2lab=False,
-            enforce_connectivity=True,
-            channel_axis=-1,
-            start_label=0,
+        nearest = ndimage.distance_transform_edt(
+            ~paint, return_distances=False, return_indices=True
         )
-        if masked:
-            from skimage.measure import label as connected
+        lab32 = lab32[nearest[0], nearest[1]]
+        n_segments = max(1, round(n_segments * paint.size / painted))
+    raw = slic(
+        lab32,
+        n_segments=n_segments,
+        compactness=compactness / span,
+        convert2lab=False,
+        enforce_connectivity=True,
+        channel_axis=-1,
+        start_label=0,
+    )
+    if masked:
+        from skimage.measure import label as connected
 
-            raw = np.where(paint, raw, -1)
-            raw = connected(raw, background=-1, connectivity=1) - 1
-    elif method in ("cv2-slic", "cv2-slico"):
-        algo = cv2.ximgproc.SLICO if method == "cv2-slico" else cv2.ximgproc.SLIC
-        region = max(2, round(float(np.sqrt(size_px))))
-        engine = cv2.ximgproc.createSuperpixelSLIC(
-            lab32, algorithm=algo, region_size=region, ruler=float(compactness)
-        )
-        engine.iterate(10)
-        engine.enforceLabelConnectivity(25)
-        raw = engine.getLabels()
-    else:
-        raise ValueError(f"unknown SLIC method {method!r}; one of {', '.join(METHODS)}")
+        raw = np.where(paint, raw, -1)
+        raw = connected(raw, background=-1, connectivity=1) - 1
+    return superpixels_from_labels(raw, lab, paint)
+
+
+def superpixels_from_labels(raw: np.ndarray, lab: np.ndarray, paint: np.ndarray) -> Superpixels:
+    """:class:`Superpixels` of a labelling of the grid (any label values, -1 or
+    anything off ``paint``): sizes and mean CIELAB per superpixel."""
     raw = raw.astype(np.int64)
     missing = paint & (raw < 0)
     if missing.any():
