@@ -15,7 +15,14 @@ from octoprint_impression.core.toolpath.plan import plan_toolpath
 @pytest.fixture(scope="module")
 def plan():
     rgb = skimage.data.astronaut().astype(np.float32) / 255.0
-    settings = settings_from_dict({"placement": {"width_mm": 100}})
+    # The paper's six (the default before issue 13): the travel bound below was set on it;
+    # today's default (auto, perceptual) gives more, smaller regions and more travel.
+    settings = settings_from_dict(
+        {
+            "placement": {"width_mm": 100},
+            "image": {"palette_mode": "nearest", "intent": "colorimetric"},
+        }
+    )
     return make_color_plan(LoadedImage.from_array(rgb), settings)
 
 
