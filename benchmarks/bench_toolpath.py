@@ -10,7 +10,7 @@ Cases: the paper's six squares (each square one of the six default mixes,
 60 mm) and three busy photographs that ship with scikit-image: "astronaut"
 (a portrait before a flag and hardware), "motorcycle" (``motorcycle_left``,
 a cluttered garage interior) and "rocket" (a launch pad behind foliage).
-Each photograph runs with the default palette mode ("nearest") and with
+Each photograph runs with the default settings and with palette mode
 "distinct" (every cluster its own mix, so all six mixes are used).  For each
 case and strategy the colour plan is made once, the toolpath is planned
 (``--runs`` times; the median time is printed next to a baseline measured in
@@ -65,13 +65,13 @@ from octoprint_impression.core.palette import palette_colors  # noqa: E402
 from octoprint_impression.core.simulate.reader import read_gcode  # noqa: E402
 from octoprint_impression.core.toolpath.plan import plan_toolpath  # noqa: E402
 
-#: (label, skimage.data file, palette mode)
+#: (label, skimage.data file, palette mode; None: the default)
 PHOTOS = (
-    ("astronaut", "astronaut.png", "nearest"),
+    ("astronaut", "astronaut.png", None),
     ("astronaut 6 mixes", "astronaut.png", "distinct"),
-    ("motorcycle", "motorcycle_left.png", "nearest"),
+    ("motorcycle", "motorcycle_left.png", None),
     ("motorcycle 6 mixes", "motorcycle_left.png", "distinct"),
-    ("rocket", "rocket.jpg", "nearest"),
+    ("rocket", "rocket.jpg", None),
     ("rocket 6 mixes", "rocket.jpg", "distinct"),
 )
 
@@ -221,9 +221,10 @@ def stacking(text: str, tol_mm: float) -> float:
     return hits / total if total else 0.0
 
 
-def run_case(label: str, rgb: np.ndarray, width: float, mode: str, runs: int) -> list[dict]:
+def run_case(label: str, rgb: np.ndarray, width: float, mode: str | None, runs: int) -> list[dict]:
     image = LoadedImage.from_array(rgb)
-    base = settings_from_dict({"placement": {"width_mm": width}, "image": {"palette_mode": mode}})
+    img = {} if mode is None else {"palette_mode": mode}
+    base = settings_from_dict({"placement": {"width_mm": width}, "image": img})
     plan = make_color_plan(image, base)
     rows, cols = plan.grid
     lab = np.random.default_rng(0).random((rows, cols, 3))
@@ -237,7 +238,7 @@ def run_case(label: str, rgb: np.ndarray, width: float, mode: str, runs: int) ->
         s = settings_from_dict(
             {
                 "placement": {"width_mm": width},
-                "image": {"palette_mode": mode},
+                "image": img,
                 "toolpath": {"strategy": strategy},
             }
         )
@@ -269,7 +270,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", help="also write the figures here")
     args = ap.parse_args(argv)
 
-    cases: list[tuple[str, np.ndarray, float, str]] = [
+    cases: list[tuple[str, np.ndarray, float, str | None]] = [
         ("six squares", six_squares(), 60.0, "nearest")
     ]
     for label, name, mode in PHOTOS:
@@ -301,8 +302,8 @@ def main(argv: list[str] | None = None) -> int:
         "\nswitch: extruded points between each mix command and the end of that mix's "
         "extrusion (smallest; switches short of the points asked for); wipe: path length "
         "travelled while retracting; travel: over extruded length; vol/area: layer 1 "
-        "volume over painted area x 0.2 mm; stack: path starts/ends on one of the layer "
-        "below; cross: unretracted travels over another mix; cover: painted cells printed; "
+        "volume over painted area x 0.2 mm; stack: seams (push-backs, wipe starts) on one "
+        "of the layer below; cross: unretracted travels over another mix; cover: painted cells printed; "
         "toolpath s over one SLIC pass on the same grid."
     )
     if args.json:

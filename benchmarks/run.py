@@ -65,7 +65,7 @@ BIG_CASE = ("astronaut 200×200 mm", "astronaut.png", 200)
 #: The per-issue scripts, run with ``--with-issue-benches``.
 ISSUE_BENCHES = [
     ("bench_plan.py", ["--quick"], "Colour plan"),
-    ("bench_toolpath.py", ["--runs", "1", "--sizes", "50"], "Toolpaths, contour and walk"),
+    ("bench_toolpath.py", ["--width", "50"], "Toolpaths and G-code against the paper's intent"),
     ("bench_convert.py", ["--quick"], "Conversion, contour and walk"),
     ("bench_serial.py", ["--rounds", "2"], "Serial line rate while slicing"),
     ("bench_mixing.py", ["--quick"], "Mixing model"),
