@@ -20,13 +20,17 @@ from .core.errors import ConfigError
 from .previews import PreviewJob, PreviewManager
 from .slicer import EXTENSION_TREE, ImpressionSlicer, slicer_properties
 from .suggestions import SuggestionManager
-
 from .worker import WarmWorker, WorkerJob
 
 #: A quick job (swatches, calibration) waits this long for the warm worker while it
 #: serves a preview, then starts a child of its own rather than wait for the preview.
 QUICK_JOB_WARM_WAIT_S = 0.5
 __all__ = ["ImpressionPlugin", "plugin_hooks"]
+
+#: Where releases are published (``__plugin_url__``): the Software Update plugin checks
+#: its GitHub releases and installs the release's source archive with pip.
+GITHUB_USER = "impression-painting"
+GITHUB_REPO = "OctoPrint-Impression"
 
 
 class ImpressionPlugin(
@@ -60,6 +64,7 @@ class ImpressionPlugin(
 
     def current_printer_profile(self) -> dict[str, Any]:
         return self._printer_profile_manager.get_current_or_default()
+
     def _release_after_s(self) -> float:
         return float(
             plugin_settings.plugin_values(self.stored_settings())["worker"]["release_after_s"]
@@ -72,7 +77,6 @@ class ImpressionPlugin(
         """
         job = WorkerJob(kind, request, warm=self.warm_worker, warm_wait_s=QUICK_JOB_WARM_WAIT_S)
         return job.run()
-
 
     def cancel_slicing_of(self, gcode_path: str) -> bool:
         """Cancel the slicing job writing ``gcode_path`` (a local storage path)."""
@@ -230,6 +234,10 @@ class ImpressionPlugin(
 
     ##~~ TemplatePlugin
 
+    def is_template_autoescaped(self) -> bool:
+        # Every value in the templates is a translated text; the view models bind the rest.
+        return True
+
     def get_template_configs(self) -> list[dict[str, Any]]:
         return [
             {"type": "settings", "name": "Impression", "custom_bindings": True},
@@ -280,6 +288,21 @@ class ImpressionPlugin(
 
     ##~~ Hooks
 
+    def get_update_information(self, *args: Any, **kwargs: Any) -> dict[str, Any]:
+        """The Software Update plugin's check: GitHub releases, installed from their archive."""
+        return {
+            self._identifier: {
+                "displayName": self._plugin_name,
+                "displayVersion": self._plugin_version,
+                "type": "github_release",
+                "user": GITHUB_USER,
+                "repo": GITHUB_REPO,
+                "current": self._plugin_version,
+                "pip": f"https://github.com/{GITHUB_USER}/{GITHUB_REPO}"
+                "/archive/{target_version}.zip",
+            }
+        }
+
     def get_permissions(self, *args: Any, **kwargs: Any) -> list[dict[str, Any]]:
         return [
             {
@@ -307,4 +330,5 @@ def plugin_hooks(plugin: ImpressionPlugin) -> dict[str, Any]:
         "octoprint.access.permissions": plugin.get_permissions,
         "octoprint.server.api.before_request": plugin.get_api_before_request,
         "octoprint.server.http.bodysize": plugin.get_bodysize,
+        "octoprint.plugin.softwareupdate.check_config": plugin.get_update_information,
     }

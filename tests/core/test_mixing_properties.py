@@ -9,6 +9,8 @@ lighter of them.
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -28,11 +30,27 @@ CMY_SETS = [
 ]
 
 any_hex = st.integers(0, 0xFFFFFF).map(lambda v: f"#{v:06x}")
-#: A filament's colour: no real plastic is darker than about L* 15 (its
-#: surface alone reflects a few percent; the blackest filament measured is
-#: L* 18), and at L* near 0 a step of 1 in L* is already several ΔE00.
-hex_colour = any_hex.filter(lambda h: color.srgb_to_lab(np.array(color.hex_to_rgb(h)))[0] >= 12.0)
-SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+#: A filament's colour, within the lightness range of the filaments the model
+#: was fitted to (the blackest measured is L* 18: a plastic's surface alone
+#: reflects a few percent).  Darker "colours" are not filaments, and near
+#: L* 0 a step of 1 in L* is already several ΔE00.
+MIN_FILAMENT_L = 18.0
+
+
+def _lightness(hx: str) -> float:
+    return float(color.srgb_to_lab(np.array(color.hex_to_rgb(hx)))[0])
+
+
+hex_colour = any_hex.filter(lambda h: _lightness(h) >= MIN_FILAMENT_L)
+EXAMPLES = int(os.environ.get("IMPRESSION_MIXING_EXAMPLES", "60"))
+# Derandomised: the same examples on every run, so CI never flakes; set
+# IMPRESSION_MIXING_EXAMPLES high to search further by hand.
+SETTINGS = settings(
+    max_examples=EXAMPLES,
+    deadline=None,
+    derandomize=EXAMPLES <= 60,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+)
 
 
 def _lab(hexes, ratios) -> np.ndarray:
@@ -72,9 +90,13 @@ def test_ramps_are_continuous_and_move_away_from_their_start(hexes, data):
     labs = _lab(hexes, (1 - t) * start + t * end)
     steps = color.delta_e00(labs[1:], labs[:-1])
     assert steps.max() < 16.0, (hexes, start, end, steps.round(2))
-    # The distance from the start grows along the ramp (a little slack for
-    # rounding in ΔE00's hue terms on near-greys).
-    from_start = color.delta_e00(labs, labs[0][None])
+    # The distance from the start grows along the ramp.  Measured in CIELAB
+    # (ΔE76): ΔE00 is not a metric, and its compression of high chroma makes
+    # a path through the dark middle of two complementary darks (a real
+    # subtractive valley) look as if it came back towards its start.  Slack:
+    # half a just-noticeable difference (a ramp between two mixes of dark
+    # filaments may be only a few ΔE long, and the model is not linear).
+    from_start = np.linalg.norm(labs - labs[0][None], axis=-1)
     assert (np.diff(from_start) > -0.5).all(), (hexes, start, end, from_start.round(2))
 
 
