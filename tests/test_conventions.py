@@ -84,3 +84,18 @@ def test_registry_entry_is_ready_to_submit() -> None:
         assert (REPO_ROOT / "docs" / "screenshots" / url[len(prefix) :]).is_file(), url
     assert len(body.split()) > 100  # the long description
     assert "your plugin" not in text.lower()  # nothing left of the template
+
+
+def test_counted_ui_strings_have_a_singular() -> None:
+    """A UI text that starts with a count ("%(count)d mixes measured.") goes through ngettext,
+    so German and English both say "1 mix" (the CLI's counts: tests/core/test_cli_output.py)."""
+    # A count and a word (unit abbreviations such as "%(m)d min" do not change in the plural).
+    counted = re.compile(r"""(?<![n\w])gettext\(\s*["']%\(\w+\)d [^\W\d]{4,}""")
+    offenders = []
+    for path in sorted((REPO_ROOT / "octoprint_impression").rglob("*")):
+        if path.suffix in (".py", ".js", ".jinja2"):
+            text = path.read_text(encoding="utf-8")
+            offenders += [f"{path.name}: {m.group(0)}" for m in counted.finditer(text)]
+    assert offenders == []
+    js = (REPO_ROOT / "octoprint_impression/static/js/impression_calibration.js").read_text()
+    assert '"%(count)d mix measured."' in js and '"%(count)d swatch read;' in js

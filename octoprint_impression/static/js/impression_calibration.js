@@ -427,9 +427,14 @@ $(function () {
                     new PNotify({
                         title: gettext("Measured colours stored"),
                         text: _.escape(
-                            _.sprintf(gettext("%(count)d mixes measured."), {
-                                count: _.size(colors)
-                            })
+                            _.sprintf(
+                                ngettext(
+                                    "%(count)d mix measured.",
+                                    "%(count)d mixes measured.",
+                                    _.size(colors)
+                                ),
+                                {count: _.size(colors)}
+                            )
                         ),
                         type: "success"
                     });
@@ -518,8 +523,10 @@ $(function () {
                         title: gettext("Photo read"),
                         text: _.escape(
                             _.sprintf(
-                                gettext(
-                                    "%(count)d swatches read; check them and store the measured colours."
+                                ngettext(
+                                    "%(count)d swatch read; check it and store the measured colour.",
+                                    "%(count)d swatches read; check them and store the measured colours.",
+                                    used
                                 ),
                                 {count: used}
                             )
