@@ -1,7 +1,7 @@
 """The mixing model refitted to measured colours.
 
-:mod:`..palette` predicts a mix's colour with single-constant Kubelka–Munk per
-linear-RGB channel from its inlets' filament colours.  A printed filament is
+:mod:`..palette` predicts a mix's colour with :mod:`..mixing` (Kubelka–Munk on
+spectra recovered from its inlets' filament colours).  A printed filament is
 rarely the colour typed into the palette (translucency, the bed below, the
 hotend's temperature), so after a swatch card is measured the model is
 refitted: the inlets' colours *as the model should see them* are the ones that
@@ -12,7 +12,9 @@ involves, or a direction the measurements do not pin down, stays put).
 Measured mixes keep their measured colour (it always wins); every other mix,
 and the gamut searched by palette mode "auto", is then predicted from the
 refitted inlet colours, stored in ``palette.inlets[i].color``, so the rest of
-the pipeline needs nothing new.
+the pipeline needs nothing new.  The model's global constants are not
+refitted: a card holds a handful of mixes, too few to move constants fitted to
+a hundred, and a palette has no place to keep them.
 """
 
 from __future__ import annotations
