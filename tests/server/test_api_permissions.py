@@ -60,6 +60,9 @@ def _requests(uploaded: str) -> dict[str, tuple[str, dict[str, Any]]]:
             {"json": {"command": "calibration_apply", "settings": {"machine.dialect": "x"}}},
         ),
         "calibration_measure": ("POST", {"json": {"command": "calibration_measure", "colors": {}}}),
+        # the spool suggestion: a bad inlet count gets 400 from a permitted caller (no job)
+        "suggest": ("POST", {"json": {"command": "suggest", "path": uploaded, "inlets": 9}}),
+        "suggestion": ("GET", {"params": {"suggestion": "0" * 32}}),
     }
 
 
@@ -67,7 +70,7 @@ def _requests(uploaded: str) -> dict[str, tuple[str, dict[str, Any]]]:
 # A permitted caller asking about an unknown job/slicing target gets 404, not 403.
 _ALL = ["info", "job", "slicing", "colors", "preview", "cancel_preview", "cancel_slice",
         "calibration_job", "calibration_print", "calibration_state", "calibration_apply",
-        "calibration_measure"]  # fmt: skip
+        "calibration_measure", "suggest", "suggestion"]  # fmt: skip
 EXPECTED = {
     "anonymous": dict.fromkeys(_ALL, "denied"),
     "nobody": dict.fromkeys(_ALL, "denied"),
@@ -85,6 +88,8 @@ EXPECTED = {
         "calibration_state": 200,
         "calibration_apply": "denied",
         "calibration_measure": "denied",
+        "suggest": 400,
+        "suggestion": 404,
     },
 }
 EXPECTED["admin"] = {
