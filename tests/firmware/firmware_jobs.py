@@ -1,0 +1,119 @@
+"""Small real jobs for the firmware tests: the paper's six squares and a photograph.
+
+Both are written by the plugin's own pipeline (:func:`convert`) into tiny one-layer paintings
+so that real Marlin prints each in seconds at MARLIN_SIM_SPEED 3.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from octoprint_impression.core.config import Settings, settings_from_dict
+from octoprint_impression.core.gcode.estimate import GcodeStats
+from octoprint_impression.core.palette import palette_colors
+from octoprint_impression.core.pipeline import convert
+
+#: A tiny painting: one layer, no prime line (it is one mix, printed slowly), a hot end
+#: above Marlin's EXTRUDE_MINTEMP (170 °C) but no bed heating, so the shared firmware
+#: process heats once in a few seconds.
+SMALL = {
+    "print": {"layers": 1, "nozzle_temp_c": 190, "bed_temp_c": 0, "prime_line": False},
+}
+WIDTH_MM = {"squares": 12.0, "photo": 10.0}
+
+_E_WORD = re.compile(r"\bE(-?\d+(?:\.\d+)?)")
+#: The lines that choose a mix, in every Marlin dialect.
+MIX_LINE = re.compile(r"^(T\d+|M163 S\d+ P[\d.]+|M164 S\d+)$")
+
+
+def net_e_mm(lines: list[str]) -> float:
+    """The sum of every E word of the moves: the filament a job leaves fed (M83, relative E)."""
+    total = 0.0
+    for raw in lines:
+        code = raw.split(";", 1)[0].strip()
+        if code.startswith(("G0 ", "G1 ")):
+            m = _E_WORD.search(code)
+            if m:
+                total += float(m.group(1))
+    return total
+
+
+def six_squares(path: Path) -> Path:
+    """The paper's test image: six squares in the default palette's first six mixes."""
+    colours = [m.rgb_hex for m in palette_colors(Settings().palette)][:6]
+    rgb = np.zeros((40, 60, 3), np.uint8)
+    for i, hx in enumerate(colours):
+        r, c = divmod(i, 3)
+        rgb[r * 20 : (r + 1) * 20, c * 20 : (c + 1) * 20] = [
+            int(hx[k : k + 2], 16) for k in (1, 3, 5)
+        ]
+    Image.fromarray(rgb).save(path)
+    return path
+
+
+def photograph(path: Path, size: tuple[int, int] = (48, 48)) -> Path:
+    """scikit-image's astronaut, small."""
+    from skimage import data
+
+    Image.fromarray(data.astronaut()).resize(size, Image.LANCZOS).save(path)
+    return path
+
+
+@dataclass(frozen=True)
+class Job:
+    """A written job: its G-code lines and the writer's own figures."""
+
+    name: str
+    path: Path
+    lines: list[str]
+    stats: GcodeStats
+    settings: Settings
+
+    @property
+    def commands(self) -> list[str]:
+        """The lines a host sends (comments and blank lines stripped)."""
+        out = []
+        for raw in self.lines:
+            code = raw.split(";", 1)[0].strip()
+            if code:
+                out.append(code)
+        return out
+
+    @property
+    def mix_commands(self) -> list[str]:
+        return [c for c in self.commands if MIX_LINE.match(c)]
+
+    @property
+    def net_e_mm(self) -> float:
+        return net_e_mm(self.lines)
+
+    @property
+    def pending_retraction_mm(self) -> float:
+        """Retraction still pending at the end, which the writer counts as used."""
+        return self.stats.filament_length_mm - self.net_e_mm
+
+    @property
+    def inlet_mm(self) -> list[float]:
+        """The writer's per-inlet filament figure (as OctoPrint's analysis shows it)."""
+        return [i.length_mm for i in self.stats.inlets]
+
+
+def write_job(
+    image: Path, out: Path, *, strategy: str, dialect: str, width_mm: float, **groups
+) -> Job:
+    """Slice ``image`` with the defaults, made small (see :data:`SMALL`)."""
+    tree: dict = {k: dict(v) for k, v in SMALL.items()}
+    tree["placement"] = {"width_mm": width_mm}
+    tree["toolpath"] = {"strategy": strategy}
+    tree["machine"] = {"dialect": dialect}
+    for group, values in groups.items():
+        tree.setdefault(group, {}).update(values)
+    settings = settings_from_dict(tree)
+    result = convert(image, settings, out)
+    lines = out.read_text(encoding="utf-8").splitlines()
+    return Job(out.stem, out, lines, result.gcode, settings)

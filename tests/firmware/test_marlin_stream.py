@@ -1,0 +1,108 @@
+"""G-code streamed straight into real Marlin (a 3-stepper mixing extruder, 16 virtual tools).
+
+Each job is sent line by line, waiting for ``ok`` as a host does.  Then the simulated
+steppers are read (SIGUSR1 -> ``SIM_POS``): each mixing stepper must have moved the
+filament the writer says that inlet uses, within 1 %.  This is what the printer does with
+the file, independent of the writer's and the simulator's own bookkeeping.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from firmware_jobs import WIDTH_MM, Job, photograph, six_squares, write_job
+
+from harness.marlin import E_STEPS_PER_MM, FIRMWARE_COMPLAINTS, Marlin
+
+#: The writer's per-inlet figure and the steppers agree within this (the issue's 1 %) ...
+REL_TOLERANCE = 0.01
+#: ... or within 2 steps (an inlet a job hardly uses).
+ABS_TOLERANCE_MM = 2 / E_STEPS_PER_MM
+
+CASES = [
+    (image, strategy, dialect)
+    for image in ("squares", "photo")
+    for strategy in ("contour", "walk")
+    for dialect in ("marlin-inplace", "marlin-vtools")
+]
+
+
+@pytest.fixture(scope="module")
+def images(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    d = tmp_path_factory.mktemp("images")
+    return {"squares": six_squares(d / "squares.png"), "photo": photograph(d / "photo.png")}
+
+
+def stream_and_count(marlin: Marlin, job: Job) -> tuple[list[float], list[str]]:
+    """Send the job; the filament each mixing stepper moved (mm) and every complaint."""
+    before = marlin.steps()
+    complaints = []
+    for ex in marlin.stream(job.lines):
+        complaints += [f"{ex.line} -> {a}" for a in ex.answers if FIRMWARE_COMPLAINTS.search(a)]
+    # The writer counts the retraction still pending at the end as used (the next print
+    # pushes it back, and OctoPrint's analysis counts it so).  Push it back now, in the
+    # job's last mix, which the firmware still holds; the hot end is off, so allow it cold.
+    pending = job.pending_retraction_mm
+    if pending > 0:
+        for line in ("M302 P1", f"G1 E{pending:.5f} F300", "M302 P0"):
+            marlin.send(line)
+    after = marlin.steps()
+    moved = [(a - b) / E_STEPS_PER_MM for a, b in zip(after.e, before.e)]
+    return moved, complaints
+
+
+def assert_steppers_match(moved: list[float], job: Job) -> None:
+    expected = job.inlet_mm
+    assert len(moved) >= len(expected), f"Marlin reports {len(moved)} mixing steppers"
+    for i, (got, want) in enumerate(zip(moved, expected)):
+        assert got == pytest.approx(want, rel=REL_TOLERANCE, abs=ABS_TOLERANCE_MM), (
+            f"{job.name}: stepper E{i} moved {got:.4f} mm, the writer says inlet {i} uses "
+            f"{want:.4f} mm (all: moved {moved}, writer {expected})"
+        )
+
+
+@pytest.mark.parametrize(("image", "strategy", "dialect"), CASES)
+def test_every_stepper_moves_what_the_writer_says(
+    marlin: Marlin, images: dict[str, Path], tmp_path: Path, image: str, strategy: str, dialect: str
+) -> None:
+    job = write_job(
+        images[image],
+        tmp_path / f"{image}-{strategy}-{dialect}.gcode",
+        strategy=strategy,
+        dialect=dialect,
+        width_mm=WIDTH_MM[image],
+    )
+    assert job.stats.switches >= 2, "a job of one mix would not test mixing"
+    moved, complaints = stream_and_count(marlin, job)
+    assert not complaints, "\n".join(complaints)
+    assert_steppers_match(moved, job)
+    if dialect == "marlin-inplace":
+        # Only T0 is ever selected: nothing for a host's tool check to drop.
+        assert {c for c in job.commands if c.startswith("T")} == {"T0"}
+
+
+def test_redefining_the_active_tool_applies_to_the_moves_after_it_only(marlin: Marlin) -> None:
+    """The fact marlin-inplace rests on, asked of the firmware directly.
+
+    Three 10 mm extrusions are queued in mix 1:0:0; while they are still in Marlin's planner
+    (not one step has been made when the redefinition arrives), T0 is redefined as 0:0:1 and
+    one more extrusion follows.  The buffered moves keep their mix, the next one gets the new
+    one: exactly the timing of a ``T<n>`` switch.
+    """
+    for line in ("M302 P1", "G28 X Y", "G90", "M83"):
+        marlin.send(line, timeout_s=120)
+    before = marlin.steps()
+    for line in ("M163 S0 P1", "M163 S1 P0", "M163 S2 P0", "M164 S0", "T0"):
+        marlin.send(line)
+    for x in (50, 100, 150):
+        marlin.send(f"G1 X{x} Y10 E10 F600")
+    for line in ("M163 S0 P0", "M163 S1 P0", "M163 S2 P1", "M164 S0"):
+        marlin.send(line)
+    during = marlin.steps_now()
+    marlin.send("G1 X150 Y60 E6 F600")
+    after = marlin.steps()
+    marlin.send("M302 P0")
+    assert during.e[0] - before.e[0] < 10 * E_STEPS_PER_MM, "the moves were not buffered"
+    moved = [(a - b) / E_STEPS_PER_MM for a, b in zip(after.e, before.e)]
+    assert moved == [30.0, 0.0, 6.0]
