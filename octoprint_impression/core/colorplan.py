@@ -7,10 +7,14 @@ Stages (each timed in ``stats["times_s"]``; cancel is checked between them):
    half the line width), area interpolation.
 3. **superpixels**: SLIC in CIELAB, ``painted cells / image.superpixel_size_px``
    segments (the paper: 46,750 px → 2,028 superpixels).
-4. **cluster**: k-means on superpixel means weighted by superpixel size
-   (modes ``nearest`` and ``distinct``); mode ``auto`` instead chooses ``k``
-   mixes from the gamut (see :mod:`core.image.mapping`).
-5. **map**: clusters (or superpixels, in ``auto``) to mixes.
+4. **cluster**: the rendering intent sets what the superpixels aim at (their
+   means, or with ``perceptual`` the means mapped into the gamut,
+   :func:`~.image.mapping.fit_perceptual`); then k-means on those targets
+   weighted by superpixel size (modes ``nearest`` and ``distinct``), or in
+   mode ``auto`` (the default) ``k`` mixes chosen from the whole gamut
+   (:func:`~.image.mapping.choose_mixes`).
+5. **map**: every superpixel to its nearest chosen mix (in ``distinct``, each
+   cluster's own mix); see :func:`assign_superpixels`.
 6. **cleanup**: small regions merged, thin strands removed
    (:mod:`core.image.cleanup`).
 7. **order**: the mix order with least summed ΔE00 (:mod:`core.image.order`).
