@@ -354,10 +354,6 @@ class ImpressionSlicer:
                 if os.path.dirname(os.path.realpath(path)) == tmp and os.path.getsize(path) == 0:
                     os.unlink(path)
 
-    def running_pids(self) -> list[int]:
-        with self._lock:
-            return [j.pid for j in self._jobs.values() if j.pid is not None]
-
 
 def _progress_reporter(on_progress: Any, args: Any, kwargs: Any) -> Any:
     """A ``f(fraction)`` calling OctoPrint's progress callback on each whole percent."""

@@ -24,7 +24,6 @@ import numpy as np
 __all__ = [
     "E_DIGITS",
     "XYZ_DIGITS",
-    "XYZ_EPSILON_MM",
     "GcodeFormatter",
     "NullSink",
     "format_number",
@@ -34,8 +33,6 @@ __all__ = [
 XYZ_DIGITS = 3
 #: Decimals of E (10 nm of filament; relative E needs more than XYZ).
 E_DIGITS = 5
-#: A move whose quantised end equals its start is dropped (it would be a no-op).
-XYZ_EPSILON_MM = 0.5 * 10.0**-XYZ_DIGITS
 
 
 def format_number(value: float, digits: int) -> str:

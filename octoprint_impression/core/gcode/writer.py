@@ -95,8 +95,6 @@ PRIME_LENGTH_MM = 80.0
 PRIME_WIDTH_FACTOR = 2.0
 #: With a prime line, the painting must keep this far from the front edge.
 PRIME_KEEP_OUT_MM = 6.0
-#: Template placeholders (``machine.start_gcode`` / ``end_gcode``).
-TEMPLATE_FIELDS = ("nozzle_temp_c", "bed_temp_c", "bed_width_mm", "bed_depth_mm", "layers", "name")
 
 
 def sanitize_comment(text: str, max_chars: int = 200) -> str:
@@ -127,7 +125,7 @@ def render_template(template: str, values: Mapping[str, Any], field: str) -> lis
     template
         The admin's G-code; ``{{`` and ``}}`` stand for literal braces.
     values
-        Placeholder values (:data:`TEMPLATE_FIELDS`).
+        Placeholder values (:func:`template_values`).
     field
         Setting name for error messages, e.g. ``"machine.start_gcode"``.
 
@@ -173,7 +171,7 @@ def check_temperatures(settings: Settings) -> None:
 
 
 def template_values(settings: Settings, layers: int, name: str) -> dict[str, Any]:
-    """The placeholders of the start and end templates (:data:`TEMPLATE_FIELDS`)."""
+    """The placeholders of the start and end templates (``machine.start_gcode`` / ``end_gcode``)."""
     p, m = settings.print, settings.machine
     return {
         "nozzle_temp_c": _number(p.nozzle_temp_c),
