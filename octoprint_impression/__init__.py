@@ -18,6 +18,28 @@ __plugin_author__ = "Impression developers"
 __plugin_license__ = "AGPL-3.0-or-later"
 __plugin_url__ = "https://github.com/impression-painting/OctoPrint-Impression"
 
+#: OctoPrint's default tab order with the Impression tab after the GCode Viewer.  The tab bar
+#: has room for about 560 px beside the sidebar at every desktop width (OctoPrint's layout is
+#: 940 px wide, and bootstrap-tabdrop keeps 56 px for its "more" menu), which the five core
+#: tabs nearly fill; a plugin tab is appended last and so lands in the overflow menu.  An
+#: overlay only changes the default: an order the user set under Appearance still wins.
+__plugin_settings_overlay__ = {
+    "appearance": {
+        "components": {
+            "order": {
+                "tab": [
+                    "temperature",
+                    "control",
+                    "plugin_gcodeviewer",
+                    "plugin_impression",
+                    "terminal",
+                    "timelapse",
+                ]
+            }
+        }
+    }
+}
+
 #: The oldest OctoPrint the plugin runs on: the oldest one CI runs it with.  OctoPrint
 #: is not a pip dependency (installing the plugin must never up- or downgrade the
 #: user's OctoPrint), so the plugin checks it when OctoPrint loads it.
