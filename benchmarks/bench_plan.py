@@ -15,6 +15,15 @@ Prints markdown tables:
    no superpixels, no cleanup).
 2. **Time per stage** from the plan's own stats.
 3. **auto against the fixed six** on photographs from ``skimage.data``.
+3a. **Modes and rendering intents** (issue 13) on eight photographs that ship
+   with scikit-image: per configuration the plan's and the predicted print's
+   mean ΔE00, the floor (every cell its nearest mix among the best k of the
+   whole gamut, no regions), the lightness correlation of picture and plan /
+   print after a 1 mm blur, and the mixes used.  Targets with the defaults on
+   every photograph: print lightness r ≥ 0.85, print ΔE00 ≤ 1.2× the floor,
+   at least 4 mixes.
+3b. **Which filaments to load** (issue 13): ``suggest_spools`` for 40 spools and
+   3 inlets against one SLIC pass on the same grid (target ≤ 10×).
 4. With ``--slic``: scikit-image's ``slic`` against OpenCV's ``ximgproc``
    SLIC/SLICO on the same grids (time, superpixels, boundary recall on a
    synthetic image with known edges, colour error, and the plan's ΔE00).
