@@ -160,6 +160,34 @@ def _dev_admin_password(basedir: Path) -> str:
     return password
 
 
+#: The application name of the key ``make serve`` creates (Settings > Application Keys lists it).
+DEV_APP_ID = "make serve (curl)"
+
+
+def ensure_app_key(basedir: Path, user: str, app_id: str = DEV_APP_ID) -> str:
+    """The application key of ``user`` for ``app_id``, created if there is none yet.
+
+    Written where OctoPrint's bundled Application Keys plugin keeps its keys
+    (``data/appkeys/keys.yaml``: user -> list of ``{app_id, api_key}``), before OctoPrint
+    starts; it then lists the key in Settings > Application Keys like one made there.
+    """
+    path = basedir / "data" / "appkeys" / "keys.yaml"
+    keys: dict[str, Any] = {}
+    if path.exists():
+        keys = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+    for entry in keys.get(user) or []:
+        if str(entry.get("app_id", "")).lower() == app_id.lower() and entry.get("api_key"):
+            return str(entry["api_key"])
+    key = secrets.token_hex(16).upper()
+    keys.setdefault(user, []).append({"app_id": app_id, "api_key": key})
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(yaml.safe_dump(keys, sort_keys=True), encoding="utf-8")
+    tmp.chmod(0o600)
+    tmp.replace(path)
+    return key
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("basedir", type=Path, help="OctoPrint basedir to prepare")
@@ -172,9 +200,11 @@ def main(argv: list[str] | None = None) -> int:
         [UserSpec(args.user, password, groups=("admins", "users"))],
         autoconnect=True,
     )
+    key = ensure_app_key(args.basedir, args.user)
     # This is a developer tool run by make, not plugin code: telling the user is its job.
     print(f"OctoPrint basedir: {args.basedir.resolve()}")
     print(f"Log in as user {args.user!r} with password {password!r}")
+    print(f"Application key of {args.user!r} for the REST API (curl -H 'X-Api-Key: …'): {key}")
     return 0
 
 
