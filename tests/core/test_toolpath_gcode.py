@@ -169,7 +169,7 @@ def _seams(mv: Moves, layer: int) -> np.ndarray:
     return mv.start[push | first, :2]
 
 
-@pytest.mark.parametrize(("strategy", "most"), [("contour", 0.45), ("walk", 0.1)])
+@pytest.mark.parametrize(("strategy", "most"), [("contour", 0.3), ("walk", 0.1)])
 def test_seams_do_not_pile_up_through_the_layers(strategy, most):
     tp, _, _, mv = _write(_plan(_blobs(seed=8)), strategy)
     # Where filament is pushed back and where the wipe-retraction begins: the

@@ -46,7 +46,7 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from .order import GridPath, Item, or_opt_constrained, reverse_where_shorter
+from .order import GridPath, Item, or_opt_constrained, reverse_where_shorter, reversed_path
 from .simplify import simplify_chain
 
 __all__ = ["LINK_MAX_CELLS", "SEAM_SHIFT_CELLS", "contour_items", "ring_depth", "seam_shifted"]
@@ -406,19 +406,25 @@ class _RingBuilder:
             )
             for k, ps in enumerate(held)
         ]
+        if seam_shift:
+            # Odd layers run every path backwards (its rings inside out, as
+            # slicers print perimeters), so where the layer below pushed the
+            # filament back this one wipes, and the other way round.
+            out = [reversed_path(p) if not p.closed else p for p in out]
+            return [out[k] for k in or_opt_constrained(out, before)]
         seq = [out[k] for k in or_opt_constrained(out, before)]
-        # A path may also run backwards (its rings inside out, as slicers
-        # print perimeters): it then ends at its outer ring, nearer the next
-        # region.  Reversing keeps every path's place, so precedence holds.
+        # A path may also run backwards: it then ends at its outer ring,
+        # nearer the next region.  Reversing keeps every path's place, so the
+        # precedence between paths holds.
         return reverse_where_shorter(seq)
 
 
 def seam_shifted(items: list[Item], shift: int = SEAM_SHIFT_CELLS) -> list[Item]:
-    """The items of :func:`contour_items` with each new path started ``shift`` cells on.
+    """The items of :func:`contour_items` as odd layers print them.
 
-    For odd layers: the same rings, entered at the same cells, but each path
-    that does not continue the previous one begins ``shift`` cells further
-    along its ring, and the rings linked to it follow.
+    The same rings, entered at the same cells, but each path that does not
+    continue the previous one begins ``shift`` cells further along its ring
+    (the rings linked to it follow), and every path runs backwards.
     """
     return [Item(it.entries, functools.partial(it.build, seam_shift=shift)) for it in items]
 
