@@ -71,7 +71,7 @@ EXTENSION_TREE = {
 def slicer_properties() -> dict[str, Any]:
     return {
         "type": SLICER_TYPE,
-        "name": str(_lazy("Impression (mixing hotend)")),
+        "name": str(_lazy("Impression")),
         # The pipeline runs in a niced child process (worker.py) and leaves one core free,
         # so slicing does not starve a running print's serial link (benchmarks/bench_serial.py:
         # the line rate stays above 90 %).  Declaring it "not the same device" keeps OctoPrint
