@@ -24,6 +24,7 @@ import requests
 from PIL import Image
 
 from harness import OctoPrintServer
+from harness.server import prepare_basedir
 from harness.server_helpers import photograph, slicing_outcome, worker_processes
 
 API = "/api/plugin/impression"
@@ -33,6 +34,8 @@ HEAVY = ("numpy", "skimage", "cv2", "colour", "scipy")
 @pytest.fixture(scope="module")
 def traced_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[OctoPrintServer]:
     server = OctoPrintServer(tmp_path_factory.mktemp("light-basedir"))
+    # As `make serve` does: an application key made before OctoPrint starts.
+    server.app_key = prepare_basedir.ensure_app_key(server.basedir, "admin")
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("PYTHONPROFILEIMPORTTIME", "1")
         server.start()
@@ -88,6 +91,16 @@ def test_the_default_profile_is_there_when_the_api_first_answers(
     assert r.status_code == 200, r.text
     profiles = r.json()["impression"]["profiles"]
     assert "default" in profiles and profiles["default"]["default"] is True
+
+
+def test_the_application_key_make_serve_prints_works(traced_server: OctoPrintServer) -> None:
+    server = traced_server
+    assert prepare_basedir.ensure_app_key(server.basedir, "admin") == server.app_key  # kept
+    me = server.api("GET", "/api/currentuser", key=server.app_key)
+    assert me.status_code == 200 and me.json()["name"] == "admin"
+    # Listed in Settings > Application Keys like a key made there.
+    keys = server.api("GET", "/api/plugin/appkeys", key=server.app_key).json()["keys"]
+    assert [k["app_id"] for k in keys] == [prepare_basedir.DEV_APP_ID]
 
 
 def test_no_endpoint_loads_the_numeric_stack_into_octoprint(
