@@ -447,6 +447,20 @@ def _child_lower_priority() -> None:
         os.nice(10)
 
 
+def _child_return_free_memory() -> None:
+    """Hand the memory a finished job freed back to the system while the child waits.
+
+    glibc keeps freed heap for reuse, so an idle warm child would stay as large as
+    its biggest job was; ``malloc_trim`` returns it.  Elsewhere (no glibc) nothing happens.
+    """
+    import ctypes
+    import gc
+
+    gc.collect()
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+
+
 def _child_serve(request: dict[str, Any], cancelled: threading.Event, send: Any) -> dict[str, Any]:
     """Run one request; the outcome message (result, error or cancelled)."""
     from .core.errors import Cancelled, ImpressionError
@@ -557,6 +571,7 @@ def _child_main() -> int:
             return 3
         if not request.get("keep_alive"):
             return 0
+        _child_return_free_memory()
 
 
 if __name__ == "__main__":
