@@ -148,6 +148,8 @@ def test_gcode_viewer_draws_a_vtools_job_in_its_mix_colours_and_the_state_panel_
     assert sum(1 for n in drawn.values() if n >= 30) >= 2, drawn
     # OctoPrint's fixed tool colours (T1 blue, T2 red) are not what the painting is drawn in
     assert viewer_pixels_near(page, "#3333cc", 4) < 30
+    page.evaluate("() => PNotify.removeAll()")  # "Slicing done" would cover the tab bar
+    page.wait_for_timeout(800)  # its fade-out
     docs_screenshot(page, "gcode-viewer-mixes", full_page=False)
 
     # the State panel: each inlet's filament of the selected job, where OctoPrint shows Tool 0
