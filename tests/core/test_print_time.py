@@ -93,3 +93,23 @@ def test_a_corner_is_taken_at_the_jerk_speed():
     second = 0.032 + 0.040 + (10 - 0.768 - 0.8) / 40
     assert t[0] == pytest.approx(first, rel=1e-6)
     assert t[1] == pytest.approx(second, rel=1e-6)
+
+
+def test_planning_in_windows_gives_the_times_of_planning_the_whole_file_at_once():
+    # A random walk of short and long moves at print and travel speeds, with
+    # retractions: windows of 50 moves (with their look-ahead) against one window.
+    rng = np.random.default_rng(3)
+    n = 3000
+    steps = rng.choice([0.05, 0.2, 1.0, 8.0, 40.0], size=n) * rng.choice([-1, 1], size=(n, 1))
+    axis = rng.integers(0, 2, size=n)
+    delta = np.zeros((n, 3))
+    delta[np.arange(n), axis] = steps[:, 0]
+    retract = rng.random(n) < 0.05
+    delta[retract] = 0.0
+    end = np.cumsum(delta, axis=0)
+    start = np.vstack([[0.0, 0.0, 0.2], end[:-1]])
+    e = np.where(retract, -4.0, np.abs(steps[:, 0]) * 0.03)
+    feed = rng.choice([20.0, 40.0, 150.0], size=n)
+    whole = planned_times_s(start, end, e, feed, window_moves=10**9)[1]
+    windows = planned_times_s(start, end, e, feed, window_moves=50)[1]
+    assert np.allclose(windows, whole, rtol=1e-9, atol=1e-12)

@@ -68,6 +68,8 @@ JERK_MM_S = 8.0
 JERK_Z_MM_S = 0.3
 #: E jerk (Marlin's default ``DEFAULT_EJERK``).
 JERK_E_MM_S = 5.0
+#: Moves planned at once (memory; the result does not depend on it).
+WINDOW_MOVES = 20_000
 
 
 def planned_times_s(
@@ -77,6 +79,8 @@ def planned_times_s(
     feed_mm_s: np.ndarray,
     accel_mm_s2: float = ACCEL_MM_S2,
     jerk_mm_s: float = JERK_MM_S,
+    *,
+    window_moves: int = WINDOW_MOVES,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Time of every move, without and with the planner (module notes).
 
@@ -92,6 +96,8 @@ def planned_times_s(
         ``float`` (n,): commanded feed rate of each move.
     accel_mm_s2, jerk_mm_s
         Acceleration and the X/Y jerk.
+    window_moves
+        Moves planned at once (memory only: the times do not depend on it).
 
     Returns
     -------
@@ -112,22 +118,53 @@ def planned_times_s(
     >>> round(float(planned_times_s(start, corner, e, feed)[1].sum()), 3)
     0.558
     """
-    d = np.nan_to_num(np.asarray(end, float) - np.asarray(start, float))
+    start = np.asarray(start, float)
+    end = np.asarray(end, float)
     e = np.asarray(e, float)
-    feed = np.asarray(feed_mm_s, float)
-    dist = np.sqrt((d * d).sum(axis=1))
-    length = np.where(dist > 0, dist, np.abs(e))
-    v_all = np.maximum(feed, 1e-6)
+    n_all = len(e)
+    length = np.empty(n_all)
+    for lo in range(0, n_all, window_moves):  # in slices: a large file has a million moves
+        d = np.nan_to_num(end[lo : lo + window_moves] - start[lo : lo + window_moves])
+        dist = np.sqrt((d * d).sum(axis=1))
+        length[lo : lo + window_moves] = np.where(dist > 0, dist, np.abs(e[lo : lo + window_moves]))
+    v_all = np.maximum(np.asarray(feed_mm_s, float), 1e-6)
     t_plain = length / v_all
-    t_planned = np.zeros_like(length)
+    t_planned = np.zeros(n_all)
     # The firmware drops moves that go nowhere; they take no time.
     keep = np.flatnonzero(length > 0)
-    n = keep.size
-    if n == 0:
+    m = keep.size
+    if m == 0:
         return t_plain, t_planned
-    L, v = length[keep], v_all[keep]
+    # Planned in windows of moves, each with enough moves before and after it
+    # that no speed inside depends on what lies beyond: a speed limit further
+    # away than the distance to brake from the fastest feed (v²/2a) cannot
+    # lower a speed, so the windows give the speeds planning the whole file
+    # at once gives, in bounded memory.
+    p_all = np.concatenate([[0.0], np.cumsum(2.0 * accel_mm_s2 * length[keep])])
+    reach = 1.01 * float(v_all[keep].max()) ** 2 + 1e-6  # in units of 2·a·distance
+    for core_lo in range(0, m, window_moves):
+        core_hi = min(core_lo + window_moves, m)
+        lo = max(int(np.searchsorted(p_all, p_all[core_lo] - reach, side="right")) - 1, 0)
+        hi = min(int(np.searchsorted(p_all, p_all[core_hi] + reach, side="left")) + 1, m)
+        idx = keep[lo:hi]
+        d = np.nan_to_num(end[idx] - start[idx])
+        window = _planned_window(d, e[idx], length[idx], v_all[idx], accel_mm_s2, jerk_mm_s)
+        t_planned[keep[core_lo:core_hi]] = window[core_lo - lo : core_hi - lo]
+    return t_plain, t_planned
+
+
+def _planned_window(
+    d: np.ndarray,
+    e: np.ndarray,
+    L: np.ndarray,
+    v: np.ndarray,
+    accel_mm_s2: float,
+    jerk_mm_s: float,
+) -> np.ndarray:
+    """Planned times of consecutive moves that start and end at rest (safe speed)."""
+    n = len(L)
     # Per-axis speed (X, Y, Z, E) of each move at its nominal speed.
-    axes = np.column_stack([d[keep], e[keep]]) * (v / L)[:, None]
+    axes = np.column_stack([d, e]) * (v / L)[:, None]
     jerk = np.array([jerk_mm_s, jerk_mm_s, JERK_Z_MM_S, JERK_E_MM_S])
     # Safe speed: a move may start from (or stop to) rest at it.
     over = (np.abs(axes) / jerk).max(axis=1)
@@ -166,8 +203,7 @@ def planned_times_s(
     peak = np.maximum(peak, np.maximum(v0, v1))
     ramp = (2.0 * peak * peak - u[:-1] - u[1:]) / (2.0 * accel_mm_s2)
     cruise = np.maximum(L - ramp, 0.0)
-    t_planned[keep] = (2.0 * peak - v0 - v1) / accel_mm_s2 + cruise / peak
-    return t_plain, t_planned
+    return (2.0 * peak - v0 - v1) / accel_mm_s2 + cruise / peak
 
 
 @dataclass
