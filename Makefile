@@ -21,11 +21,13 @@ ROOT_FLAG := $(shell [ "$$(id -u)" = 0 ] && echo --iknowwhatimdoing)
 VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' pyproject.toml)
 
 .PHONY: help venv serve test lint format bench clean distclean chromium \
-        babel-extract babel-update babel-compile
+        babel-extract babel-update babel-compile versions pythons pi-check
 
 help:
 	@echo "make serve          OctoPrint + plugin on http://$(HOST):$(PORT) (Ctrl-C stops it)"
 	@echo "make test           lint + the whole test suite (real OctoPrint, real Chromium)"
+	@echo "make versions       the other Pythons and the oldest dependencies (part of make test)"
+	@echo "make pi-check       the plugin in a Debian bookworm arm64 root under qemu (slow; not in make test)"
 	@echo "make lint | format  ruff check / ruff format"
 	@echo "make bench          run the benchmarks"
 	@echo "make babel-extract | babel-update | babel-compile   translations"
@@ -46,6 +48,20 @@ $(STAMP): pyproject.toml setup.py | $(BIN)/python
 
 venv: $(STAMP)
 
+# The other Pythons the package claims, and its oldest dependencies (README "How CI proves the
+# versions"): one venv each under $(VENV)/, found by scripts/find_python.sh (pyenv, PATH, uv).
+EXTRA_PYTHONS ?= 3.9 3.10 3.12 3.13
+EXTRA_STAMPS := $(foreach v,$(EXTRA_PYTHONS),$(VENV)/py$(v)/.impression-installed) \
+                $(VENV)/lower-bounds/.impression-installed
+
+$(VENV)/py%/.impression-installed: pyproject.toml setup.py | $(BIN)/python
+	@scripts/extra_venv.sh $* $(VENV)/py$*
+	@touch $@
+
+$(VENV)/lower-bounds/.impression-installed: pyproject.toml setup.py constraints/lower-bounds.txt | $(BIN)/python
+	@scripts/extra_venv.sh 3.9 $(VENV)/lower-bounds constraints/lower-bounds.txt
+	@touch $@
+
 chromium:
 	@if [ ! -x "$(CHROMIUM)" ]; then scripts/apt_install.sh chromium; fi
 
@@ -60,6 +76,17 @@ test: $(STAMP) chromium
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/pytest $(PYTEST_ARGS)
+	@$(MAKE) --no-print-directory versions
+
+versions: $(EXTRA_STAMPS)
+	@scripts/version_runs.sh $(VENV) $(EXTRA_PYTHONS)
+
+# Each interpreter versions needs, or a clear error (.ci/run asks before the long main suite).
+pythons:
+	@for v in $(EXTRA_PYTHONS); do printf '>> Python %s: ' $$v; scripts/find_python.sh $$v || exit 1; done
+
+pi-check: $(STAMP)
+	scripts/pi_check.sh
 
 # --- tooling ---------------------------------------------------------------------------------
 

@@ -1,0 +1,88 @@
+#!/usr/bin/env bash
+# version_runs.sh VENV X.Y...: `make test`'s runs on the other Pythons the package claims and on
+# its oldest dependencies (README "How CI proves the versions").
+#
+#   VENV/lower-bounds   Python 3.9, constraints/lower-bounds.txt: the core suite
+#   VENV/pyX.Y          each X.Y given: the core suite and, for the oldest and the newest
+#                       X.Y, a real OctoPrint start plus one slice over REST (tests/server)
+#
+# The runs are independent processes, so they go two at a time (CI has 2 cores); each writes
+# test-artifacts/versions/<name>.log, a failed run prints its log's tail, and the script fails
+# when any run failed.  The venvs come from scripts/extra_venv.sh (Makefile: stamp per venv).
+set -uo pipefail
+
+VENV=${1:?usage: version_runs.sh VENV X.Y...}
+shift
+cd "$(dirname "$0")/.."
+LOGS=test-artifacts/versions
+mkdir -p "$LOGS"
+JOBS=${VERSION_JOBS:-2}
+
+# What catches version breakage: the pure core (pipeline, G-code, CLI in real subprocesses,
+# OctoPrint's own G-code analysis of our output), the architecture rules, and the CLI's
+# bad-input corpus.  The golden G-code files are byte-exact output of the main run's library
+# versions (SLIC and k-means round differently across numpy/scikit-image releases), so the
+# other runs check the properties of the G-code instead of its bytes.
+CORE=(tests/core tests/test_architecture.py tests/hardening/test_corpus_cli.py -k "not golden")
+# A real `octoprint serve` with the plugin, its settings over REST, and one slice + print.
+SERVER=(tests/server/test_plugin_loads.py
+        "tests/server/test_slicing.py::test_slice_a_photograph_and_print_it")
+PYTEST=(-q -x -p no:cacheprovider -m "not browser" --timeout=300)
+
+names=() cmds=()
+add() { names+=("$1"); cmds+=("$2"); }
+q() { printf '%q ' "$@"; }
+
+add "lower-bounds (Python 3.9, constraints/lower-bounds.txt): core" \
+    "$(q "$VENV/lower-bounds/bin/python" -m pytest "${PYTEST[@]}" "${CORE[@]}")"
+versions=("$@")
+for i in "${!versions[@]}"; do
+    v=${versions[$i]}
+    py=$VENV/py$v/bin/python
+    if [ "$i" = 0 ] || [ "$i" = $((${#versions[@]} - 1)) ]; then
+        add "Python $v: core" "$(q "$py" -m pytest "${PYTEST[@]}" "${CORE[@]}")"
+        add "Python $v: OctoPrint start + REST slice" "$(q "$py" -m pytest "${PYTEST[@]}" "${SERVER[@]}")"
+    else
+        # The Pythons between the oldest and the newest: the core suite only.
+        add "Python $v: core" "$(q "$py" -m pytest "${PYTEST[@]}" "${CORE[@]}")"
+    fi
+done
+
+logs=() starts=()
+failed=0
+report() {  # report INDEX RC
+    local i=$1 rc=$2 secs
+    secs=$(( $(date +%s) - starts[$1] ))
+    local summary
+    summary=$(grep -E "^(=+ )?[0-9]+ (passed|failed|error)|(passed|failed|error).* in [0-9.]+s" "${logs[$i]}" | tail -1)
+    if [ "$rc" = 0 ]; then
+        printf '   ok    %4ss  %s: %s\n' "$secs" "${names[$i]}" "$summary"
+    else
+        failed=1
+        printf '   FAIL  %4ss  %s (exit %s), log %s:\n' "$secs" "${names[$i]}" "$rc" "${logs[$i]}"
+        tail -n 40 "${logs[$i]}" | sed 's/^/      /'
+    fi
+}
+
+echo ">> version runs (${#names[@]}, $JOBS at a time; logs in $LOGS/)"
+declare -A index_of=()
+next=0 running=0
+launch() {
+    local i=$next slug
+    next=$((next + 1))
+    slug=$(echo "${names[$i]}" | tr -c 'A-Za-z0-9.\n' '-' | tr -s '-' | cut -c1-60)
+    logs[$i]=$LOGS/${slug%-}.log
+    starts[$i]=$(date +%s)
+    bash -c "${cmds[$i]}" >"${logs[$i]}" 2>&1 &
+    index_of[$!]=$i
+    running=$((running + 1))
+}
+while [ "$next" -lt "${#names[@]}" ] && [ "$running" -lt "$JOBS" ]; do launch; done
+while [ "$running" -gt 0 ]; do
+    wait -n -p done_pid
+    rc=$?
+    running=$((running - 1))
+    report "${index_of[$done_pid]}" "$rc"
+    if [ "$next" -lt "${#names[@]}" ]; then launch; fi
+done
+exit "$failed"
