@@ -683,6 +683,9 @@ $(function () {
                 e.preventDefault();
                 e.stopPropagation();
                 e.dataTransfer.dropEffect = "copy";
+                // A drag that entered the page elsewhere has shown the file list's
+                // upload overlay; OctoPrint offers no public way to close it, so its
+                // private closer is called when present (nothing is wrapped).
                 if (self.files._forceEndDragNDrop) self.files._forceEndDragNDrop();
                 self.dropHover(true);
             };
