@@ -37,9 +37,18 @@ def _read_po(path: Path) -> Catalog:
         return read_po(f, locale="de")
 
 
+def _plain(value: object) -> object:
+    """A plural entry's forms as a tuple (read_mo gives lists, read_po tuples)."""
+    return tuple(value) if isinstance(value, (list, tuple)) else value
+
+
 def _translations(catalog: Catalog) -> dict[object, object]:
     """msgid -> msgstr of the entries that are translated and not fuzzy."""
-    return {m.id: m.string for m in catalog if m.id and m.string and not m.fuzzy}
+    return {
+        _plain(m.id): _plain(m.string)
+        for m in catalog
+        if m.id and m.string and all(_plain(m.string)) and not m.fuzzy
+    }
 
 
 @pytest.fixture(scope="module")
@@ -94,14 +103,14 @@ def test_no_fuzzy_entries_are_left(source: Catalog) -> None:
 def test_package_catalog_is_compiled_from_the_current_source(source: Catalog) -> None:
     with open(SHIPPED_MO, "rb") as f:
         shipped = read_mo(f)
-    shipped_messages = {m.id: m.string for m in shipped if m.id}
+    shipped_messages = {_plain(m.id): _plain(m.string) for m in shipped if m.id}
     assert shipped_messages == _translations(source), f"stale {SHIPPED_MO} ({HINT})"
 
 
 def test_browser_catalog_matches_the_compiled_one() -> None:
     # OctoPrint feeds the browser from the .po beside the .mo; both must say the same.
     with open(SHIPPED_MO, "rb") as f:
-        mo_messages = {m.id: m.string for m in read_mo(f) if m.id}
+        mo_messages = {_plain(m.id): _plain(m.string) for m in read_mo(f) if m.id}
     assert _translations(_read_po(SHIPPED_PO)) == mo_messages
     assert not any(m.fuzzy for m in _read_po(SHIPPED_PO) if m.id)
 
