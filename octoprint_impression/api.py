@@ -7,12 +7,14 @@ anonymous callers because ``is_api_protected`` is True):
 ``GET``                             PREVIEW: dialects, defaults, keys, schema
 ``GET ?job=<id>``                   PREVIEW: a preview job's state and result
 ``GET ?slicing=<gcode path>``       SLICE: the last slicing event for a target
+``GET ?delivery[&file=][&profile=]`` PREVIEW: would OctoPrint send every mix command
 ``POST colors``                     PREVIEW: predicted/measured mix colours
 ``POST preview``                    PREVIEW: start (or fetch cached) preview
 ``POST cancel_preview``             PREVIEW
 ``POST cancel_slice``               SLICE: cancel slicing into a G-code path
 ``POST suggest``                    PREVIEW: start "which spools to load?" for an image
 ``GET ?suggestion=<id>``            PREVIEW: a suggestion job's state and result
+``POST fix_delivery``               SETTINGS (+ PRINT to resume): see :mod:`.delivery`
 ``POST calibration_*``              see :mod:`.calibration_api`
 ==================================  ==========================================
 
@@ -50,6 +52,7 @@ COMMANDS: dict[str, list[str]] = {
     "cancel_preview": ["job"],
     "cancel_slice": ["gcode"],
     "suggest": ["path"],
+    "fix_delivery": ["fix"],
     **CALIBRATION_COMMANDS,  # calibration_api.py
 }
 
@@ -64,11 +67,18 @@ _SLICING_EVENTS = {
 def dialects() -> list[dict[str, str]]:
     """The firmware dialects with a one-line hint of the set-up each needs."""
     info = {
+        "marlin-inplace": (
+            gettext("Marlin, one tool redefined per mix (M163/M164)"),
+            gettext(
+                "Marlin with MIXING_EXTRUDER (Geeetech, ZONESTAR): T0 stays selected and each "
+                "mix redefines it, so OctoPrint's default printer profile sends every mix."
+            ),
+        ),
         "marlin-vtools": (
             gettext("Marlin virtual tools (M163/M164, T)"),
             gettext(
-                "Marlin with MIXING_EXTRUDER and MIXING_VIRTUAL_TOOLS; needs no M165, "
-                "so it suits Geeetech and ZONESTAR firmware."
+                "Marlin with MIXING_EXTRUDER and MIXING_VIRTUAL_TOOLS, one tool per mix; "
+                "OctoPrint's printer profile needs that many extruders (shared nozzle)."
             ),
         ),
         "marlin-direct": (
@@ -200,6 +210,8 @@ class ImpressionApi:
             if job is None:
                 _error(404, gettext("No such suggestion job."))
             return flask.jsonify(job.as_dict())
+        if "delivery" in request.args:
+            return self._get_delivery(request.args)
         self._require(self._preview_permission())
         return flask.jsonify(
             {
@@ -314,6 +326,50 @@ class ImpressionApi:
         if not self._plugin.cancel_slicing_of(gcode):
             _error(404, gettext("No slicing job runs for this file."))
         return flask.jsonify({"gcode": gcode, "status": "cancelling"})
+
+    # ------------------------------------------------------------------ delivery (issue 11)
+
+    @staticmethod
+    def _clean_gcode_path(path: Any) -> str:
+        if not isinstance(path, str) or not path.strip():
+            _error(400, gettext("A file path is required."))
+        clean = path.strip().replace("\\", "/").lstrip("/")
+        if any(p in ("", ".", "..") for p in clean.split("/")) or "\x00" in clean:
+            _error(400, gettext("Invalid file path."))
+        if not octoprint.filemanager.valid_file_type(clean, type="gcode"):
+            _error(400, gettext("Not a G-code file: %(path)s", path=clean))
+        return clean
+
+    def _delivery_body(self, call: Any) -> Any:
+        try:
+            return call()
+        except FileNotFoundError as exc:
+            _error(404, gettext("No such file: %(path)s", path=str(exc)))
+        except LookupError as exc:
+            _error(400, gettext("No such printer profile: %(id)s", id=str(exc)))
+        except ConfigError as exc:
+            return flask.make_response(flask.jsonify({"error": str(exc)}), 400)
+
+    def _get_delivery(self, args: Any) -> Any:
+        self._require(self._preview_permission())
+        file = self._clean_gcode_path(args["file"]) if args.get("file") else None
+        profile = args.get("profile") or None
+        body = self._delivery_body(lambda: self._plugin.delivery.check(file, profile))
+        return body if not isinstance(body, dict) else flask.jsonify(body)
+
+    def _cmd_fix_delivery(self, data: dict[str, Any]) -> Any:
+        from .delivery import FIXES
+
+        self._require(Permissions.SETTINGS)
+        fix = data.get("fix")
+        if fix not in FIXES:
+            _error(400, gettext("Unknown fix; use one of: %(fixes)s", fixes=", ".join(FIXES)))
+        resume = bool(data.get("resume"))
+        if resume:
+            self._require(Permissions.PRINT)
+        file = self._clean_gcode_path(data["file"]) if data.get("file") else None
+        body = self._delivery_body(lambda: self._plugin.delivery.fix(fix, file, resume))
+        return body if not isinstance(body, dict) else flask.jsonify(body)
 
 
 def refuse_non_object_commands() -> Any:

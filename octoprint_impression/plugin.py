@@ -17,6 +17,7 @@ from .api import COMMANDS, ImpressionApi, SlicingEvents, refuse_non_object_comma
 from .calibration_api import PHOTO_MAX_BYTES, CalibrationApi
 from .core.config import settings_to_dict
 from .core.errors import ConfigError
+from .delivery import DeliveryGuard
 from .previews import PreviewJob, PreviewManager
 from .slicer import EXTENSION_TREE, ImpressionSlicer, slicer_properties
 from .suggestions import SuggestionManager
@@ -53,6 +54,7 @@ class ImpressionPlugin(
         self.previews = PreviewManager(self._preview_done, self._logger, warm=self.warm_worker)
         self.slicing_events = SlicingEvents()
         self.api = ImpressionApi(self)
+        self.delivery = DeliveryGuard(self)  # every mix reaches the printer (issue 11)
         self.calibration = CalibrationApi(self)
         self.suggestions = SuggestionManager(self._logger)
 
@@ -220,6 +222,7 @@ class ImpressionPlugin(
 
     def on_event(self, event: str, payload: dict[str, Any]) -> None:
         self.slicing_events.record(event, payload)
+        self.delivery.on_event(event, payload)
 
     def on_slicing_progress(
         self,
