@@ -166,8 +166,12 @@ def _parts_for(n: int, max_mixes: int, max_parts: int) -> int:
     return parts
 
 
+#: Shares of a mix are kept in 2520ths (divisible by every part count up to 10): exact keys.
+_SHARES = 2520
+
+
 class _MixBank:
-    """Mixes of spools predicted once each, keyed by their (spool, parts) support."""
+    """Mixes of spools predicted once each, keyed by their (spool, share) support."""
 
     def __init__(self, spool_hexes: Sequence[str]) -> None:
         # One palette holding every spool: a mix of some of them has zero
@@ -176,35 +180,42 @@ class _MixBank:
             inlets=tuple(Inlet(f"s{i}", h) for i, h in enumerate(spool_hexes)), mixes=()
         )
         self.n = len(spool_hexes)
-        self.index: dict[tuple[tuple[int, int], ...], int] = {}
-        self.keys: list[tuple[tuple[int, int], ...]] = []
+        self.index: dict[bytes, int] = {}
+        self.rows: list[np.ndarray] = []
         self.lab = np.zeros((0, 3))
 
     def columns(self, sets: np.ndarray, comps: np.ndarray) -> np.ndarray:
         """Column of every (set, composition) mix, ``(sets, comps)``; new mixes are added."""
-        cols = np.empty((len(sets), len(comps)), np.int64)
-        for si, members in enumerate(sets.tolist()):
-            for ci, comp in enumerate(comps.tolist()):
-                parts = sum(comp)
-                # Shares in 2520ths (divisible by every part count up to 10): exact keys.
-                key = tuple((m, c * 2520 // parts) for m, c in zip(members, comp) if c)
-                col = self.index.get(key)
-                if col is None:
-                    col = self.index[key] = len(self.keys)
-                    self.keys.append(key)
-                cols[si, ci] = col
-        self._predict_new()
-        return cols
+        n = sets.shape[1]
+        parts = int(comps[0].sum())
+        share = comps * (_SHARES // parts)
+        # A mix is its sorted (spool, share) codes, -1 for an unused inlet: the same
+        # mix reached from different sets gets the same row.
+        codes = np.where(
+            comps[None, :, :] > 0, sets[:, None, :] * (_SHARES + 1) + share[None, :, :], -1
+        )
+        codes = np.sort(codes, axis=2).reshape(-1, n)
+        uniq, inverse = np.unique(codes, axis=0, return_inverse=True)
+        col_of_uniq = np.empty(len(uniq), np.int64)
+        new = []
+        for i, row in enumerate(uniq):
+            key = row.tobytes()
+            col = self.index.get(key)
+            if col is None:
+                col = self.index[key] = len(self.rows) + len(new)
+                new.append(row)
+            col_of_uniq[i] = col
+        if new:
+            self._predict(np.array(new))
+            self.rows.extend(new)
+        return col_of_uniq[inverse.ravel()].reshape(len(sets), len(comps))
 
-    def _predict_new(self) -> None:
-        start = len(self.lab)
-        if start == len(self.keys):
-            return
-        new = self.keys[start:]
-        ratios = np.zeros((len(new), self.n))
-        for r, key in enumerate(new):
-            for member, share in key:
-                ratios[r, member] = share
+    def _predict(self, rows: np.ndarray) -> None:
+        ratios = np.zeros((len(rows), self.n))
+        used = rows >= 0
+        r_idx = np.nonzero(used)[0]
+        codes = rows[used]
+        ratios[r_idx, codes // (_SHARES + 1)] = codes % (_SHARES + 1)
         labs = [
             _predict_lab_many(self.palette, ratios[i : i + _PREDICT_CHUNK])
             for i in range(0, len(ratios), _PREDICT_CHUNK)
@@ -408,7 +419,7 @@ def suggest_spools(
         "sets_screened": int(screened),
         "sets_refined": int(keep),
         "sets_planned": len(results),
-        "mixes_predicted": len(bank.keys),
+        "mixes_predicted": len(bank.rows),
         "grid": [prepared.spec.rows, prepared.spec.cols],
         "superpixels": sp.count,
         "samples": [len(s1_lab), len(s2_lab)],

@@ -115,8 +115,12 @@ def bin_samples(
     weights = np.asarray(weights, np.float64)
     size = 0.5
     while True:
-        keys = np.floor(lab / size).astype(np.int64)
-        _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+        cube = np.floor(lab / size).astype(np.int64)
+        # One integer per cube (CIELAB stays within ±2**19 cubes of side 0.5 per axis):
+        # np.unique on a 1-D key is many times faster than on rows.
+        cube -= cube.min(axis=0) if len(cube) else 0
+        keys = (cube[:, 0] << 40) | (cube[:, 1] << 20) | cube[:, 2]
+        _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
         inverse = inverse.ravel()
         if counts.size * n_candidates <= budget or size >= 16:
             break
