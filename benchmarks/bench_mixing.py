@@ -149,8 +149,8 @@ def families(meng: bool) -> list[Family]:
     if meng:
         out.append(
             Family(
-                "KM, Meng 2015 spectra + averaged share (a)",
-                dataclasses.replace(km0, representation="meng2015", additive_share=0.15),
+                "KM, Meng 2015 spectra + Saunderson + averaged share (a)",
+                dataclasses.replace(sa, representation="meng2015"),
                 ("additive_share",),
                 ((0.0, 1.0),),
             )
@@ -403,7 +403,11 @@ def speed_table(fams: list[Family], repeat: int) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--data", default=DEFAULT_DATA, help="the measured mixes (JSON lines)")
-    parser.add_argument("--meng", action="store_true", help="also Meng 2015 spectra (slow)")
+    parser.add_argument(
+        "--meng",
+        action="store_true",
+        help="also Meng 2015 spectra (slow: seconds per colour, minutes in all)",
+    )
     parser.add_argument("--repeat", type=int, default=5, help="timing repeats (median)")
     parser.add_argument("--quick", action="store_true", help="fewer timing repeats")
     args = parser.parse_args(argv)
