@@ -20,7 +20,7 @@ CHROMIUM ?= /usr/bin/chromium
 ROOT_FLAG := $(shell [ "$$(id -u)" = 0 ] && echo --iknowwhatimdoing)
 VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' pyproject.toml)
 
-.PHONY: help venv serve test lint format bench clean distclean chromium \
+.PHONY: help venv serve test lint format bench clean distclean chromium firmware-tools \
         babel-extract babel-update babel-compile versions pythons pi-check
 
 help:
@@ -65,6 +65,13 @@ $(VENV)/lower-bounds/.impression-installed: pyproject.toml setup.py constraints/
 chromium:
 	@if [ ! -x "$(CHROMIUM)" ]; then scripts/apt_install.sh chromium; fi
 
+# tests/firmware build real Marlin from ../shared/firmware/marlin (when it is there) with these.
+MARLIN_DIR ?= ../shared/firmware/marlin
+firmware-tools:
+	@if [ -f "$(MARLIN_DIR)/build.sh" ]; then missing=; \
+	  for t in g++ make patch; do command -v $$t >/dev/null 2>&1 || missing="$$missing $$t"; done; \
+	  if [ -n "$$missing" ]; then scripts/apt_install.sh g++ make patch; fi; fi
+
 # --- the two commands ------------------------------------------------------------------------
 
 serve: $(STAMP)
@@ -72,7 +79,7 @@ serve: $(STAMP)
 	@echo ">> OctoPrint on http://$(HOST):$(PORT) -- Ctrl-C stops it"
 	$(BIN)/octoprint serve --basedir "$(BASEDIR)" --host $(HOST) --port $(PORT) $(ROOT_FLAG)
 
-test: $(STAMP) chromium
+test: $(STAMP) chromium firmware-tools
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/pytest $(PYTEST_ARGS)
