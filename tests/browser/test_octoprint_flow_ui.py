@@ -265,3 +265,46 @@ def test_german_palette_modes_say_closest_not_next(page_de: Any) -> None:
     names = page_de.locator("#impression_job_palette option").all_inner_texts()
     assert not any("Nächste" in n for n in names), names
     assert any("Ähnlichste" in n for n in names), names
+
+
+@pytest.fixture
+def default_printer_profile_back(octoprint_server: Any) -> Any:
+    """The fix "printer_profile" makes its own profile the default: put OctoPrint's back."""
+    yield
+    server = octoprint_server
+    server.api("POST", "/api/job", json={"command": "cancel"})
+    server.wait_for(
+        lambda: not server.job_state()["state"].startswith(("Printing", "Paus", "Cancelling")),
+        timeout=60,
+    )
+    server.api("POST", "/api/connection", json={"command": "disconnect"})
+    server.api("PATCH", "/api/printerprofiles/_default", json={"profile": {"default": True}})
+    server.api("DELETE", "/api/printerprofiles/impression_mixing")
+
+
+def test_print_start_of_a_job_that_would_lose_mixes_is_paused_and_fixed_from_the_dialog(
+    page: Any,
+    octoprint_server: Any,
+    uploaded_image: str,
+    small_paintings: None,
+    default_printer_profile_back: None,
+) -> None:
+    server = octoprint_server
+    gcode = uploaded_image[:-4] + ".gcode"
+    slice_with_dialect(server, uploaded_image, gcode, "marlin-vtools")
+    select_for_printing(server, gcode)
+    response = server.api("POST", "/api/job", json={"command": "start"})
+    assert response.status_code == 204, response.text
+
+    modal = page.locator("#impression_delivery_modal")
+    modal.wait_for(state="visible", timeout=60_000)
+    assert server.wait_for(lambda: server.job_state()["state"].startswith("Paused"), timeout=30)
+    assert gcode in modal.inner_text()
+    fix = modal.locator('.impression-delivery-fix[data-fix="printer_profile"]')
+    assert fix.is_visible()
+    fix.click()
+    # the fix resumes the print, with a profile that has a tool for every mix
+    modal.wait_for(state="hidden", timeout=30_000)
+    assert server.wait_for(lambda: server.job_state()["state"].startswith("Printing"), timeout=30)
+    profile = server.api("GET", "/api/printerprofiles/impression_mixing").json()
+    assert profile["extruder"]["count"] >= 6 and profile["extruder"]["sharedNozzle"]
