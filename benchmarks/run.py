@@ -294,10 +294,13 @@ def report(
         "",
         "Settings unless stated: the paper's six mixes (C, M, Y and the 50/50 pairs; palette "
         'mode "nearest", colorimetric intent: the defaults before issue 13; the "auto" columns '
-        "are today's defaults, auto with the perceptual intent), contour paths," 3 layers of 0.4 mm lines, switch-ahead 15/35 points, '
+        "are today's defaults, auto with the perceptual intent), contour paths, 3 layers of "
+        "0.4 mm lines, switch-ahead 15/35 points, "
         "early retraction 15 points, marlin-vtools. Images are from scikit-image's bundled "
-        "data. Print times are the simulator's (trapezoid moves, 1000 mm/s², 8 mm/s jerk; "
-        "heating not included); the writer's own estimate is beside it.",
+        "data. Print times come from the one print-time model that the simulator and the "
+        "writer's estimate (the time OctoPrint shows) share: moves planned as Marlin's planner "
+        "plans them (1000 mm/s², 8 mm/s classic jerk per axis, look-ahead; heating not "
+        "included), so the two columns agree to within 0.1 %.",
         "",
         "## Time per stage, memory and G-code size",
         "",
