@@ -8,8 +8,14 @@ each ``E`` is rounded to :data:`E_DIGITS` decimals and the rounding error is
 carried to the next extruding move, so the filament written adds up to the
 filament asked for, however many moves a painting has.
 
-Modelled on PrusaSlicer's ``GCodeFormatter`` (3 digits for XYZ, 5 for E;
-movements below the resolution produce no output).
+Single moves go through :meth:`GcodeFormatter.move`; a path's run of moves
+through :meth:`GcodeFormatter.g1_xy` (with :meth:`~GcodeFormatter.quantise_xy`
+and :meth:`~GcodeFormatter.carry_e`), the one fast path.  The formatter also
+keeps every move it wrote (:meth:`~GcodeFormatter.written_moves`), which the
+print-time model (:mod:`.estimate`) plans as the simulator plans the file.
+
+Modelled on PrusaSlicer's ``GCodeFormatter`` and ``GCodeG1Formatter`` (3 digits
+for XYZ, 5 for E; movements below the resolution produce no output).
 """
 
 from __future__ import annotations
@@ -81,7 +87,7 @@ class GcodeFormatter:
     Parameters
     ----------
     stream
-        Any text stream (a file, ``io.StringIO``, a counting sink).
+        Any text stream (a file, ``io.StringIO``, :class:`NullSink`).
 
     Attributes
     ----------
