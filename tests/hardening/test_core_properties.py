@@ -98,8 +98,9 @@ def check_mix_commands(job, s: Settings) -> None:
     defined: set[int] = set()
     pending: dict[int, float] = {}
     selected = False
+    tool = None
     for _, code in job.commands:
-        if dialect == "marlin-vtools":
+        if dialect in ("marlin-vtools", "marlin-inplace"):
             if m := re.fullmatch(r"M163 S(\d+) P" + _NUM, code):
                 pending[int(m.group(1))] = float(m.group(2))
             elif m := re.fullmatch(r"M164 S(\d+)", code):
@@ -107,9 +108,13 @@ def check_mix_commands(job, s: Settings) -> None:
                 assert math.isclose(sum(pending.values()), 1.0, abs_tol=0.01), pending
                 defined.add(int(m.group(1)))
                 pending = {}
+                # marlin-inplace: redefining the selected tool selects the new mix.
+                selected = selected or (dialect == "marlin-inplace" and tool == int(m.group(1)))
             elif m := re.fullmatch(r"T(\d+)", code):
-                assert int(m.group(1)) in defined, f"{code} selects an undefined tool"
-                selected = True
+                tool = int(m.group(1))
+                if dialect == "marlin-vtools":
+                    assert tool in defined, f"{code} selects an undefined tool"
+                    selected = True
         else:
             weights = _weights(dialect, code)
             if weights is not None:
@@ -118,8 +123,8 @@ def check_mix_commands(job, s: Settings) -> None:
                 assert math.isclose(sum(weights), 1.0, abs_tol=0.01), code
                 selected = True
     assert selected, "no mix was ever selected"
-    if dialect == "marlin-vtools":
-        assert all(m.mix is not None for m in job.extrusions), "extruding before a T command"
+    if dialect in ("marlin-vtools", "marlin-inplace"):
+        assert all(m.mix is not None for m in job.extrusions), "extruding before a mix is chosen"
 
 
 def check_gcode(text: str, s: Settings) -> None:

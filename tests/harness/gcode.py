@@ -4,6 +4,10 @@ Deliberately independent of the plugin's own reader (``core.simulate.reader``):
 tests check the writer's output against the rules through it, so it shares no
 code with what it checks.  Marlin semantics: absolute XYZ (``G90``), relative E
 (``M83``, required before the first move), ``G28`` makes the position unknown.
+Mix selections: ``T<n>``, ``M165``, ``M567``, ``SET_MIXING_EXTRUDER`` and, for the
+``marlin-inplace`` dialect, ``M164 S<t>`` that redefines the selected tool ``t`` (named
+``M164 S<t> a:b:c`` by the ``M163`` factors before it; a ``T<t>`` directly followed by
+such a redefinition, with no move between, is one selection).
 """
 
 from __future__ import annotations
@@ -41,6 +45,7 @@ class Job:
     lines: list[str]
     moves: list[Move] = field(default_factory=list)
     commands: list[tuple[int, str]] = field(default_factory=list)  # non-move commands
+    selects: list[tuple[int, str]] = field(default_factory=list)  # mix selections
 
     @property
     def extrusions(self) -> list[Move]:
@@ -51,7 +56,8 @@ class Job:
         return [m for m in self.moves if m.command == "G0" and m.xy_length > 0]
 
     def mix_commands(self) -> list[tuple[int, str]]:
-        return [(n, c) for n, c in self.commands if MIX_COMMAND.match(c)]
+        """(line, selection) of every mix selection, in order (see the module text)."""
+        return list(self.selects)
 
 
 def read_gcode(text: str, retract_mm: float = 4.0) -> Job:
@@ -66,6 +72,9 @@ def read_gcode(text: str, retract_mm: float = 4.0) -> Job:
     fed = fed_max = 0.0
     mix = None
     relative_e = False
+    tool: int | None = None
+    collector: dict[int, str] = {}
+    moved_since_select = True
     for n, raw in enumerate(job.lines):
         code = raw.split(";", 1)[0].strip()
         if not code:
@@ -84,6 +93,7 @@ def read_gcode(text: str, retract_mm: float = 4.0) -> Job:
             fed += e
             fed_max = max(fed_max, fed)
             x, y, z = nx, ny, nz
+            moved_since_select = True
         else:
             job.commands.append((n, code))
             if head == "M83":
@@ -92,4 +102,20 @@ def read_gcode(text: str, retract_mm: float = 4.0) -> Job:
                 x = y = z = math.nan
             elif MIX_COMMAND.match(code):
                 mix = code
+                job.selects.append((n, code))
+                moved_since_select = False
+                if head.startswith("T"):
+                    tool = int(head[1:])
+            elif head == "M163":
+                words = dict(_WORD.findall(code[4:]))
+                collector[int(float(words.get("S", 0)))] = words.get("P", "0")
+            elif head == "M164" and tool is not None:
+                words = dict(_WORD.findall(code[4:]))
+                if int(float(words.get("S", tool))) == tool:
+                    mix = f"M164 S{tool} " + ":".join(collector[i] for i in sorted(collector))
+                    if not moved_since_select and job.selects and job.selects[-1][1] == f"T{tool}":
+                        job.selects[-1] = (n, mix)
+                    else:
+                        job.selects.append((n, mix))
+                    moved_since_select = False
     return job
