@@ -97,8 +97,11 @@ def test_wheel_declares_the_runtime_dependencies(wheel: zipfile.ZipFile) -> None
         for line in text.splitlines()
         if line.startswith("Requires-Dist:") and "extra ==" not in line
     }
-    for name in ("octoprint", "numpy", "scikit-image", "colour-science"):
+    for name in ("numpy", "scikit-image", "colour-science"):
         assert name in requires, sorted(requires)
+    # Installing the plugin must never make pip up- or downgrade the user's OctoPrint
+    # (the plugin checks OctoPrint's version when it loads: __plugin_check__).
+    assert "octoprint" not in requires, sorted(requires)
     assert any(r.startswith("opencv") for r in requires), sorted(requires)
 
 
@@ -115,3 +118,10 @@ def test_nothing_imports_pkg_resources() -> None:
         if PKG_RESOURCES.search(path.read_text(encoding="utf-8", errors="replace")):
             offenders.append(str(rel))
     assert offenders == []
+
+
+def test_wheel_carries_the_licence_text(wheel: zipfile.ZipFile) -> None:
+    (licence,) = [n for n in _names(wheel) if re.search(r"\.dist-info/(licenses/)?LICENSE$", n)]
+    assert wheel.read(licence) == (REPO_ROOT / "LICENSE").read_bytes()
+    (metadata,) = [n for n in _names(wheel) if n.endswith(".dist-info/METADATA")]
+    assert "AGPL-3.0-or-later" in wheel.read(metadata).decode("utf-8")
