@@ -63,6 +63,10 @@ def _requests(uploaded: str) -> dict[str, tuple[str, dict[str, Any]]]:
         # the spool suggestion: a bad inlet count gets 400 from a permitted caller (no job)
         "suggest": ("POST", {"json": {"command": "suggest", "path": uploaded, "inlets": 9}}),
         "suggestion": ("GET", {"params": {"suggestion": "0" * 32}}),
+        # every mix reaches the printer (delivery.py); an unknown fix stores nothing
+        "delivery": ("GET", {"params": {"delivery": ""}}),
+        "delivery_file": ("GET", {"params": {"delivery": "", "file": "perm/none.gcode"}}),
+        "fix_delivery": ("POST", {"json": {"command": "fix_delivery", "fix": "x"}}),
     }
 
 
@@ -70,7 +74,8 @@ def _requests(uploaded: str) -> dict[str, tuple[str, dict[str, Any]]]:
 # A permitted caller asking about an unknown job/slicing target gets 404, not 403.
 _ALL = ["info", "job", "slicing", "colors", "preview", "cancel_preview", "cancel_slice",
         "calibration_job", "calibration_print", "calibration_state", "calibration_apply",
-        "calibration_measure", "suggest", "suggestion"]  # fmt: skip
+        "calibration_measure", "suggest", "suggestion", "delivery", "delivery_file",
+        "fix_delivery"]  # fmt: skip
 EXPECTED = {
     "anonymous": dict.fromkeys(_ALL, "denied"),
     "nobody": dict.fromkeys(_ALL, "denied"),
@@ -90,12 +95,17 @@ EXPECTED = {
         "calibration_measure": "denied",
         "suggest": 400,
         "suggestion": 404,
+        "delivery": 200,
+        "delivery_file": 404,
+        # a printer profile or the dialect is a setting
+        "fix_delivery": "denied",
     },
 }
 EXPECTED["admin"] = {
     **EXPECTED["user"],
     "calibration_apply": 400,
     "calibration_measure": 400,
+    "fix_delivery": 400,
 }
 
 
@@ -144,7 +154,8 @@ def test_info_lists_dialects_defaults_and_profile_keys(octoprint_server: OctoPri
     info = octoprint_server.api("GET", "/api/plugin/impression", key=octoprint_server.user_key)
     body = info.json()
     ids = [d["id"] for d in body["dialects"]]
-    assert ids[0] == "marlin-vtools" and "reprapfirmware" in ids
+    # The default first: it needs no printer profile with more than one extruder.
+    assert ids[0] == "marlin-inplace" and {"marlin-vtools", "reprapfirmware"} <= set(ids)
     assert all(d["name"] and d["hint"] for d in body["dialects"])
     assert body["defaults"]["image"]["k"] == 6
     assert body["defaults"]["palette"]["mixes"][0]["ratios"] == [1.0, 0.0, 0.0]
