@@ -97,7 +97,9 @@ def test_slice_a_photograph_and_print_it(
             timeout=60,
         )
         assert sent, "no M164 in serial.log"
-        assert re.search(r"Send: (?:N\d+ )?M163 S0 P1\b", sent)
+        # The default dialect (marlin-inplace) redefines T0 per mix: nothing to suppress.
+        assert re.search(r"Send: (?:N\d+ )?M163 S0 P[\d.]+", sent)
+        assert not re.search(r"Send: (?:N\d+ )?T[1-9]", sent)
         assert re.search(r"Send: (?:N\d+ )?T0\b", sent)
         assert "Recv: ok" in sent
     finally:
