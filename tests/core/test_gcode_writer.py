@@ -28,7 +28,7 @@ from octoprint_impression.core.errors import Cancelled, ConfigError, PlacementEr
 from octoprint_impression.core.gcode.writer import SHORT_HOP_MM, write_gcode
 from octoprint_impression.core.plan import PlanMix
 from octoprint_impression.core.progress import Progress
-from octoprint_impression.core.toolpath.model import Layer, Path, Section, Toolpath
+from octoprint_impression.core.toolpath.model import MAX_WIPE_SHARE, Layer, Path, Section, Toolpath
 
 GOLDEN = FsPath(__file__).parent / "golden"
 PITCH = 0.2
@@ -148,8 +148,8 @@ def _moves_between(job: Job, x0: float, x1: float, y: float) -> list[Move]:
 
 
 def test_early_retraction_wipes_over_the_last_15_points_of_a_path():
-    # 60 steps: 40 along y = 1, then 20 up x = 9.
-    path = polyline((1, 1), (9, 1), (9, 5))
+    # 104 steps: 40 along y = 1, 24 up x = 9, 40 back along y = 5.8.
+    path = polyline((1, 1), (9, 1), (9, 5.8), (1, 5.8))
     tp = toolpath((Section(0, (path,)), Section(1, (straight(1, 5, 9, 5),))))
     job = read_gcode(write(tp)[0])
     second_section = job.lines.index(";MIX:C+M")
@@ -157,13 +157,13 @@ def test_early_retraction_wipes_over_the_last_15_points_of_a_path():
     extruding = [m for m in first if m.e > 0 and m.xy_length > 0]
     wiping = [m for m in first if m.e < 0 and m.xy_length > 0]
     # extrusion stops 15 points (3 mm) before the end ...
-    assert extruding[-1].end[:2] == pytest.approx((OX + 9, OY + 2))
-    assert sum(m.xy_length for m in extruding) == pytest.approx(45 * PITCH)
-    # The material of all 60 points goes out before the wipe: the melt still
+    assert extruding[-1].end[:2] == pytest.approx((OX + 4, OY + 5.8))
+    assert sum(m.xy_length for m in extruding) == pytest.approx(89 * PITCH)
+    # The material of all 104 points goes out before the wipe: the melt still
     # under pressure lays the wiped points down (the paper's premise).
-    assert sum(m.e for m in extruding) == pytest.approx(60 * PITCH * E_PER_MM_03, abs=1e-5)
+    assert sum(m.e for m in extruding) == pytest.approx(104 * PITCH * E_PER_MM_03, abs=1e-5)
     # ... and the nozzle goes on to the end retracting exactly 4 mm on the way,
-    assert wiping[-1].end[:2] == pytest.approx((OX + 9, OY + 5))
+    assert wiping[-1].end[:2] == pytest.approx((OX + 1, OY + 5.8))
     assert sum(m.xy_length for m in wiping) == pytest.approx(15 * PITCH)
     assert sum(m.e for m in wiping) == pytest.approx(-4.0, abs=1e-9)
     # no faster than the retraction speed (35 mm/s of filament).
@@ -178,34 +178,52 @@ def test_early_retraction_wipes_over_the_last_15_points_of_a_path():
 
 
 def test_a_retraction_point_inside_a_merged_segment_splits_it():
-    # L path: 20 steps up, then 40 steps left along one merged segment; 60 steps.
-    # 15 points before the end is index 45: 25 steps into the second segment.
+    # L path: 20 steps up, then 40 steps left along one merged segment; 60 steps,
+    # so it wipes 15 % of itself (9 points): index 51, 31 steps into the second segment.
     tp = toolpath((Section(0, (polyline((9, 1.4), (9, 5.4), (1, 5.4)),)),), mixes=(C,), layers=1)
     job = read_gcode(write(tp)[0])
     extruding = [m for m in job.extrusions if m.end[2] == 0.3 and m.end[1] > OY + 1]
     wiping = [m for m in job.moves if m.e < 0 and m.xy_length > 0]
-    assert extruding[-1].end[:2] == pytest.approx((OX + 9 - 25 * PITCH, OY + 5.4))
-    assert wiping[0].start[:2] == pytest.approx((OX + 4, OY + 5.4))
+    assert extruding[-1].end[:2] == pytest.approx((OX + 9 - 31 * PITCH, OY + 5.4))
+    assert wiping[0].start[:2] == pytest.approx((OX + 9 - 31 * PITCH, OY + 5.4))
     assert wiping[-1].end[:2] == pytest.approx((OX + 1, OY + 5.4))
-    assert sum(m.xy_length for m in wiping) == pytest.approx(15 * PITCH)
+    assert sum(m.xy_length for m in wiping) == pytest.approx(9 * PITCH)
 
 
-@pytest.mark.parametrize("steps", [10, 40, 59])
-def test_a_short_path_wipes_over_at_most_a_quarter_of_itself(steps):
+@pytest.mark.parametrize("steps", [10, 40, 99])
+def test_a_short_path_wipes_over_at_most_its_set_share(steps):
     # The paper's premise: the melt keeps flowing while the filament is pulled
-    # back; that melt comes from the path's own extrusion, so at least three
-    # quarters of the path are extruded on purpose, however short it is.
-    tp = toolpath((Section(0, (straight(1, 1, 1 + steps * PITCH, 1),)),), mixes=(C,), layers=1)
+    # back; the wipe may cover at most MAX_WIPE_SHARE (15 %) of a path, so the
+    # rest is extruded on purpose, however short the path is.
+    tp = toolpath((Section(0, (_steps_path(steps),)),), mixes=(C,), layers=1)
     job = read_gcode(write(tp)[0])
-    path_moves = [m for m in job.moves if m.end[1] == pytest.approx(OY + 1) and m.xy_length > 0]
+    path_moves = [m for m in job.moves if m.end[1] > 10 and m.xy_length > 0 and m.command == "G1"]
     extruding = [m for m in path_moves if m.e > 0]
     wiping = [m for m in path_moves if m.e < 0]
-    assert sum(m.xy_length for m in extruding) == pytest.approx(0.75 * steps * PITCH)
-    assert sum(m.xy_length for m in wiping) == pytest.approx(0.25 * steps * PITCH)
+    share = MAX_WIPE_SHARE
+    assert sum(m.xy_length for m in extruding) == pytest.approx((1 - share) * steps * PITCH)
+    assert sum(m.xy_length for m in wiping) == pytest.approx(share * steps * PITCH)
     # The whole retraction is still pulled (the wipe is slower, not shorter in E).
     assert sum(m.e for m in wiping) == pytest.approx(-4.0)
     for m in wiping:
         assert abs(m.e) / (m.xy_length / (m.feed_mm_min / 60)) <= 35.0 + 1e-6
+
+
+def _steps_path(steps: int) -> Path:
+    """A path of ``steps`` cell steps inside the 10 x 6 mm painting (a zig-zag of 40-step rows)."""
+    pts, y, x, left = [(1.0, 1.0)], 1.0, 1.0, steps
+    going = 1
+    while left > 0:
+        run = min(left, 40)
+        x += going * run * PITCH
+        pts.append((round(x, 6), y))
+        left -= run
+        if left > 0:
+            y += 2 * PITCH
+            left -= 2
+            pts.append((round(x, 6), round(y, 6)))
+            going = -going
+    return polyline(*pts)
 
 
 def test_every_travel_retracts_except_a_short_hop_over_the_own_area():
@@ -245,14 +263,14 @@ def _switch_position(job: Job, command: str) -> tuple[float, float]:
 
 
 def test_switch_to_a_blend_is_issued_35_extruded_points_ahead_across_paths():
-    # Section C: two 40-step paths, each wiping its last 10 points (a quarter),
-    # so each extrudes 30.  The next mix C+M blends two inlets: 35 extruded
-    # points ahead = 30 of the last path + 5 of the one before (its index 25).
+    # Section C: two 40-step paths, each wiping its last 6 points (15 %), so
+    # each extrudes 34.  The next mix C+M blends two inlets: 35 extruded points
+    # ahead = 34 of the last path + 1 of the one before (its index 33).
     paths = (straight(1, 1, 9, 1), straight(1, 4, 9, 4))
     tp = toolpath((Section(0, paths), Section(1, (straight(1, 5, 9, 5),))), layers=1)
     text, stats = write(tp)
     job = read_gcode(text)
-    assert _switch_position(job, "T1") == pytest.approx((OX + 1 + 25 * PITCH, OY + 1))
+    assert _switch_position(job, "T1") == pytest.approx((OX + 1 + 33 * PITCH, OY + 1))
     assert stats.switches_short == 0
 
 
@@ -260,19 +278,19 @@ def test_switch_to_a_single_filament_is_issued_15_extruded_points_ahead():
     paths = (straight(1, 1, 9, 1), straight(1, 4, 9, 4))
     tp = toolpath((Section(1, paths), Section(0, (straight(1, 5, 9, 5),))), layers=1)
     job = read_gcode(write(tp)[0])
-    # The last path extrudes its first 30 points: 15 before that is index 15.
-    assert _switch_position(job, "T0") == pytest.approx((OX + 1 + 15 * PITCH, OY + 4))
+    # The last path extrudes its first 34 points: 15 before that is index 19.
+    assert _switch_position(job, "T0") == pytest.approx((OX + 1 + 19 * PITCH, OY + 4))
 
 
 def test_a_transition_volume_sets_the_points_ahead():
     # 0.5 mm3 / (0.4 x 0.3 x 0.2 mm3 per point) = 20.8 -> 21 extruded points
-    # before the last extrusion of a 40-step path (index 30): index 9.
+    # before the last extrusion of a 40-step path (index 34): index 13.
     settings = _settings(switch_ahead={"transition_volume_mm3": 0.5})
     tp = toolpath(
         (Section(0, (straight(1, 1, 9, 1),)), Section(1, (straight(1, 5, 9, 5),))), layers=1
     )
     job = read_gcode(write(tp, settings)[0])
-    assert _switch_position(job, "T1") == pytest.approx((OX + 1 + 9 * PITCH, OY + 1))
+    assert _switch_position(job, "T1") == pytest.approx((OX + 1 + 13 * PITCH, OY + 1))
 
 
 def _extruded_after_switches(job: Job) -> list[float]:
@@ -289,7 +307,7 @@ def _extruded_after_switches(job: Job) -> list[float]:
     ("single", "mixed"), [(15, 35), (0, 0), (5, 40)], ids=["paper", "zero", "other"]
 )
 def test_every_switch_extrudes_its_points_before_the_mix_ends(single, mixed):
-    # Paths of several lengths (some wiping a quarter, some a full 15 points)
+    # Paths of several lengths (wiping 15 % of themselves or a full 15 points)
     # and a short hop: the extruded length between each mix command and the
     # end of the current mix's extrusion is exactly the points asked for.
     c = (
@@ -313,14 +331,14 @@ def test_every_switch_extrudes_its_points_before_the_mix_ends(single, mixed):
 
 
 def test_a_section_shorter_than_the_switch_ahead_is_reported():
-    # 20 steps extruding 15 points cannot hold 35 points ahead: the command
+    # 20 steps extruding 17 points cannot hold 35 points ahead: the command
     # comes at the section's start, and the stats say so.
     tp = toolpath(
         (Section(0, (straight(1, 1, 5, 1),)), Section(1, (straight(1, 5, 9, 5),))), layers=1
     )
     text, stats = write(tp)
     job = read_gcode(text)
-    assert _extruded_after_switches(job) == [pytest.approx(15 * PITCH)]
+    assert _extruded_after_switches(job) == [pytest.approx(17 * PITCH)]
     assert stats.switches_short == 1
 
 

@@ -187,7 +187,7 @@ def test_seams_do_not_pile_up_through_the_layers(strategy, most):
 def test_no_path_is_only_its_wipe(strategy):
     tp, settings, stats, mv = _write(_plan(_blobs(seed=4)), strategy)
     # Per path (from one push-back to the next): mostly extruded on purpose,
-    # however short.  A quarter of the points at most are wiped; in length a
+    # however short.  15 % of the points at most are wiped; in length a
     # point varies (a diagonal step, a link), so allow half.
     fill = _fill(mv)
     pushes = np.flatnonzero(fill & (mv.e > 0) & (mv.xy_length == 0))

@@ -25,19 +25,21 @@ SHORT_HOP_MM = 2.0
 #: Largest share of a path that its early retraction may wipe over.  The
 #: paper's premise: the melt under pressure when extrusion stops keeps
 #: flowing while the filament is pulled back, so the wiped points are still
-#: printed by it.  That melt is what the extrusion before built up; a
-#: quarter keeps at least three quarters of every path deliberately extruded
-#: (a short innermost ring is never painted by ooze alone).  A path too short
-#: for its retraction points gets a proportionally shorter (and slower) wipe
-#: that still pulls the whole retraction length.
-MAX_WIPE_SHARE = 0.25
+#: printed by it (the writer extrudes their material before the wipe).  The
+#: paper calibrated that melt as 15 points on its squares' long rings; on a
+#: path shorter than 100 points the same 15 would leave more than 15 % of it
+#: to ooze, and a short innermost ring to ooze alone.  So at least 85 % of
+#: every path is extruded on purpose: a path too short for its retraction
+#: points gets a proportionally shorter (and slower) wipe that still pulls
+#: the whole retraction length.
+MAX_WIPE_SHARE = 0.15
 
 
 def wipe_points(steps: float, retract_points: float) -> float:
     """Points a path of ``steps`` cell steps wipes over while retracting.
 
-    >>> wipe_points(100, 15), wipe_points(20, 15)
-    (15.0, 5.0)
+    >>> wipe_points(200, 15), wipe_points(20, 15)
+    (15.0, 3.0)
     """
     return float(min(float(retract_points), MAX_WIPE_SHARE * float(steps)))
 
