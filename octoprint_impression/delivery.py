@@ -28,6 +28,7 @@ from typing import Any, Optional
 
 from flask_babel import gettext
 
+from .core.errors import ConfigError
 from .core.gcode.delivery import (
     Delivery,
     check_tools,
@@ -145,10 +146,14 @@ class DeliveryGuard:
             The stored settings are invalid (for the settings check).
         """
         profile = self._profile(profile_id)
-        settings_verdict, settings_dialect = self._settings_delivery(profile)
         if file is None:
-            verdict, dialect, source = settings_verdict, settings_dialect, "settings"
+            settings_verdict, dialect = self._settings_delivery(profile)
+            verdict, source = settings_verdict, "settings"
         else:
+            try:
+                settings_verdict = self._settings_delivery(profile)[0]
+            except ConfigError:  # stored settings the next slice refuses: no dialect fix
+                settings_verdict = check_tools((), 1)
             scanned = tools_in_gcode(self._file_on_disk(file))
             verdict = check_tools(
                 scanned.tools,
