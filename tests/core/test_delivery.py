@@ -11,8 +11,8 @@ import io
 import re
 
 import pytest
-from test_gcode_writer import sample_toolpath
 
+from harness.toolpaths import sample_toolpath
 from octoprint_impression.core.config import DIALECTS, Mix, Settings, settings_from_dict
 from octoprint_impression.core.errors import ConfigError
 from octoprint_impression.core.gcode.delivery import (
