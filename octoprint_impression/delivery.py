@@ -200,21 +200,27 @@ class DeliveryGuard:
         }
 
     def _message(self, verdict: Delivery, profile: dict[str, Any], source: str) -> str:
-        count = self._extruders(profile)
-        what = (
-            gettext("This G-code file")
-            if source == "file"
-            else gettext("A job sliced with the current settings")
-        )
+        values = {
+            "tools": tool_ranges(verdict.dropped),
+            "profile": profile.get("name") or profile.get("id") or "",
+            "count": self._extruders(profile),
+        }
+        if source == "file":
+            return gettext(
+                "This G-code file switches mixes with %(tools)s, but OctoPrint will not send "
+                'them: the printer profile "%(profile)s" has %(count)d extruder(s), and '
+                "OctoPrint drops every tool change beyond that (Settings > Serial Connection "
+                '> Behaviour: "Sanity check tool commands"). The painting would print in one '
+                "mix.",
+                **values,
+            )
         return gettext(
-            "%(what)s switches mixes with %(tools)s, but OctoPrint will not send them: the "
-            'printer profile "%(profile)s" has %(count)d extruder(s), and OctoPrint drops '
-            "every tool change beyond that (Settings > Serial Connection > Behaviour: "
-            '"Sanity check tool commands"). The painting would print in one mix.',
-            what=what,
-            tools=tool_ranges(verdict.dropped),
-            profile=profile.get("name") or profile.get("id") or "",
-            count=count,
+            "A job sliced with the current settings switches mixes with %(tools)s, but "
+            'OctoPrint will not send them: the printer profile "%(profile)s" has %(count)d '
+            "extruder(s), and OctoPrint drops every tool change beyond that (Settings > Serial "
+            'Connection > Behaviour: "Sanity check tool commands"). The painting would print '
+            "in one mix.",
+            **values,
         )
 
     # ------------------------------------------------------------------ events
