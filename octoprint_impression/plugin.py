@@ -23,9 +23,6 @@ from .slicer import EXTENSION_TREE, ImpressionSlicer, slicer_properties
 from .suggestions import SuggestionManager
 from .worker import WarmWorker, WorkerJob
 
-#: A quick job (swatches, calibration) waits this long for the warm worker while it
-#: serves a preview, then starts a child of its own rather than wait for the preview.
-QUICK_JOB_WARM_WAIT_S = 0.5
 __all__ = ["ImpressionPlugin", "plugin_hooks"]
 
 #: Where releases are published (``__plugin_url__``): the Software Update plugin checks
@@ -64,9 +61,6 @@ class ImpressionPlugin(
         """The plugin settings tree as stored (merged over the defaults)."""
         return self._settings.get_all_data(merged=True) or {}
 
-    def current_printer_profile(self) -> dict[str, Any]:
-        return self._printer_profile_manager.get_current_or_default()
-
     def _release_after_s(self) -> float:
         return float(
             plugin_settings.plugin_values(self.stored_settings())["worker"]["release_after_s"]
@@ -77,8 +71,11 @@ class ImpressionPlugin(
 
         Raises :class:`~.worker.WorkerError` (``internal`` False: the input's fault).
         """
-        job = WorkerJob(kind, request, warm=self.warm_worker, warm_wait_s=QUICK_JOB_WARM_WAIT_S)
+        job = WorkerJob(kind, request, warm=self.warm_worker, quick=True)
         return job.run()
+
+    def current_printer_profile(self) -> dict[str, Any]:
+        return self._printer_profile_manager.get_current_or_default()
 
     def cancel_slicing_of(self, gcode_path: str) -> bool:
         """Cancel the slicing job writing ``gcode_path`` (a local storage path)."""

@@ -152,6 +152,7 @@ class WarmWorker:
         self._proc: subprocess.Popen[bytes] | None = None
         self._stderr: _StderrTail | None = None
         self._idle_timer: threading.Timer | None = None
+        self._serving_long = False  # the job holding the child is a long one
 
     @property
     def release_after_s(self) -> float:
@@ -180,12 +181,19 @@ class WarmWorker:
         self._idle_timer.daemon = True
         self._idle_timer.start()
 
-    def acquire(
-        self, timeout_s: float | None = None
-    ) -> tuple[subprocess.Popen[bytes], _StderrTail] | None:
-        """The child for one job (started if needed); None if busy beyond ``timeout_s``."""
-        if not self._lock.acquire(timeout=-1 if timeout_s is None else timeout_s):
-            return None
+    def acquire(self, quick: bool = False) -> tuple[subprocess.Popen[bytes], _StderrTail] | None:
+        """The child for one job (started if needed).
+
+        A long job (a preview) waits for the child however long the job before it takes.
+        A ``quick`` one (the settings swatches, calibration) waits behind other quick ones,
+        which take a fraction of a second each once the child is warm, but gets None while
+        the child serves a long job: it is better off starting a child of its own than
+        waiting a minute for a preview.
+        """
+        while not self._lock.acquire(timeout=0.05):
+            if quick and self._serving_long:
+                return None
+        self._serving_long = not quick
         if self._idle_timer is not None:
             self._idle_timer.cancel()
             self._idle_timer = None
@@ -196,6 +204,7 @@ class WarmWorker:
         return self._proc, self._stderr
 
     def release(self, healthy: bool) -> None:
+        self._serving_long = False
         try:
             if not healthy and self._proc is not None:
                 _kill(self._proc)
@@ -258,11 +267,10 @@ class WorkerJob:
         Called in the waiting thread with the fraction 0..1.
     warm
         Run in this warm child instead of a fresh one.
-    warm_wait_s
-        How long to wait for the warm child while it serves another job; after
-        that the job starts a child of its own.  None waits as long as it takes
-        (a preview queues behind the previous one); a short quick job (the
-        settings swatches) should not wait for a minute-long preview.
+    quick
+        A short job (the settings swatches, calibration): it runs in a child of its
+        own rather than wait for the warm child while that serves a long job (see
+        :meth:`WarmWorker.acquire`).
     """
 
     def __init__(
@@ -271,13 +279,13 @@ class WorkerJob:
         request: dict[str, Any],
         on_progress: Callable[[float], None] | None = None,
         warm: WarmWorker | None = None,
-        warm_wait_s: float | None = None,
+        quick: bool = False,
     ) -> None:
         self.kind = kind
         self.request = dict(request)
         self.on_progress = on_progress
         self.warm = warm
-        self.warm_wait_s = warm_wait_s
+        self.quick = quick
         self._in_warm = False  # this run's child is the warm worker's
         self.workdir: str | None = None
         self._proc: subprocess.Popen[bytes] | None = None
@@ -375,7 +383,7 @@ class WorkerJob:
         request = dict(self.request, kind=self.kind, workdir=self.workdir)
         warm_child = None
         if self.warm is not None:
-            warm_child = self.warm.acquire(self.warm_wait_s)
+            warm_child = self.warm.acquire(quick=self.quick)
         self._in_warm = warm_child is not None
         request["keep_alive"] = self._in_warm
         if warm_child is not None:

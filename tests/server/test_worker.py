@@ -166,3 +166,40 @@ def test_a_child_whose_parent_dies_stops_and_cleans_up(tmp_path: Path) -> None:
     worker.wait(timeout=20)  # raises psutil.TimeoutExpired if the child lingers
     assert not any(os.path.exists(d) for d in workdirs)
     assert not (tmp_path / "o.gcode").exists()
+
+
+def test_a_quick_job_waits_behind_quick_ones_but_not_behind_a_preview(tmp_path: Path) -> None:
+    big = photograph(tmp_path / "big.png", size=(1000, 1000))
+    palette = _settings()["palette"]
+    warm = WarmWorker(release_after_s=30)
+    try:
+        WorkerJob("colors", {"palette": palette}, warm=warm, quick=True).run()
+        pid = warm.pid
+        # Quick jobs one after the other share the warm child.
+        result = WorkerJob("colors", {"palette": palette}, warm=warm, quick=True).run()
+        assert warm.pid == pid and result["mixes"][0]["rgb"].startswith("#")
+
+        preview = WorkerJob(
+            "preview", {"image": str(big), "settings": _settings(width_mm=180)}, warm=warm
+        )
+        outcome: list[BaseException] = []
+
+        def run_preview() -> None:
+            try:
+                preview.run()
+            except BaseException as exc:  # WorkerCancelled below
+                outcome.append(exc)
+
+        thread = threading.Thread(target=run_preview, daemon=True)
+        thread.start()
+        _wait_until(lambda: preview.pid == pid, 30)  # the preview holds the warm child
+        quick = WorkerJob("colors", {"palette": palette}, warm=warm, quick=True)
+        assert quick.run()["mixes"]
+        # The swatches came back from a child of their own while the preview still ran.
+        assert preview.pid == pid and thread.is_alive()
+        preview.cancel()
+        thread.join(60)
+        assert outcome and isinstance(outcome[0], WorkerCancelled)
+    finally:
+        warm.close()
+    assert not _children()
