@@ -29,7 +29,7 @@ import numpy as np
 
 from ..core import color, mixing
 from ..core.fileio import atomic_output
-from . import UsageError, check_input_file, check_output_file, command
+from . import UsageError, check_input_file, check_output_file, command, count
 
 _HEX = re.compile(r"^#[0-9a-fA-F]{6}$")
 #: A recipes file larger than this is refused (a million recipes is ~100 MB).
@@ -193,7 +193,7 @@ def run(args: argparse.Namespace) -> int:
                 fh.writelines(lines)
         except OSError as exc:
             raise UsageError(f"cannot write {args.output}: {exc.strerror or exc}") from None
-        sys.stdout.write(f"{len(lines)} predictions written to {args.output}\n")
+        sys.stdout.write(f"{count(len(lines), 'prediction')} written to {args.output}\n")
     else:
         sys.stdout.writelines(lines)
     return 0

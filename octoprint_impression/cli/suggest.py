@@ -26,6 +26,7 @@ from . import (
     check_input_file,
     check_output_file,
     command,
+    count,
     load_settings,
     progress_printer,
 )
@@ -91,7 +92,8 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"cannot write output: {exc.strerror or exc}") from None
     st = result.stats
     out = [
-        f"{st['sets_total']:,} sets of {st['inlets']} from {st['spools']} spools; "
+        f"{st['sets_total']:,} {'set' if st['sets_total'] == 1 else 'sets'} of {st['inlets']} "
+        f"from {count(st['spools'], 'spool')}; "
         f"best {len(result.sets)} by predicted mean ΔE00 "
         f"({sum(st['times_s'].get(k, 0) for k in ('prepare', 'screen', 'refine', 'plan')):.1f} s)",
         f"{'rank':>4}  {'ΔE00':>6}  {'mixes':>5}  spools",

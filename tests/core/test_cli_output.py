@@ -102,3 +102,12 @@ def test_simulate_on_text_without_commands_says_it_is_not_gcode(tmp_path: Path) 
     proc = _cli("simulate", str(notes))
     assert proc.returncode == 2 and "is not G-code" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_one_mix_prediction_is_counted_in_the_singular(tmp_path: Path) -> None:
+    src = tmp_path / "one.jsonl"
+    src.write_text('{"combinations": [{"hex": "#00a0e0", "ratio": 1}]}\n')
+    out = tmp_path / "out.jsonl"
+    proc = _cli("mix", "predict", str(src), "-o", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout == f"1 prediction written to {out}\n"
