@@ -408,9 +408,11 @@ def _from_dict(cls: Any, data: Any, where: str) -> Any:
         raise ConfigError(f"{where}.{unknown[0]}" if where else str(unknown[0]), "unknown setting")
     kwargs = {}
     for name, f in known.items():
+        path = f"{where}.{name}" if where else name
         if name in data:
-            path = f"{where}.{name}" if where else name
             kwargs[name] = _coerce(data[name], hints[name], dict(f.metadata), path)
+        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            raise ConfigError(path, "is required")  # e.g. an inlet without a name
     return cls(**kwargs)
 
 

@@ -15,7 +15,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from harness import OctoPrintServer
-from octoprint_impression.core.config import Settings, settings_from_dict, settings_to_dict
+from octoprint_impression import settings as plugin_settings
+from octoprint_impression.core.config import Settings, settings_to_dict
 
 FUZZ = settings(
     max_examples=40,
@@ -108,7 +109,8 @@ def test_random_settings_saves_are_refused_cleanly_or_stored_valid(
         assert after == before, "a refused save changed the stored settings"
     else:
         assert r.status_code == 200, r.text
-    settings_from_dict(_plugin_tree(after))  # whatever is stored is valid
+    # Whatever is stored is valid: the core's settings and the plugin's own group.
+    plugin_settings.validate_update(None, _plugin_tree(after))
 
 
 COMMAND_NAMES = ["colors", "preview", "cancel_preview", "cancel_slice", "slice", "", "__init__"]
