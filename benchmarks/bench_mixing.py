@@ -29,10 +29,14 @@ sample; prediction well under one SLIC pass.
 The model in use has two fitted constants; its body-reflectance floor (0.01)
 was chosen among 1e-4, 1e-3, 3e-3, 1e-2 and 3e-2 by this same
 cross-validation, so its out-of-sample figure is slightly optimistic (the
-row with floor 1e-4 shows by how much the choice helped).  Its ratio power 2
-is not fitted (the data hold no share below 25 %): it keeps ramps smooth,
-and the row with ratio power 1 shows what it costs.  Two more columns: the
-largest ΔE00 step along 5 % ramps between typical C, M and Y filaments, and
+row with floor 1e-4 shows by how much the choice helped).  Its soft onset of
+shares below 40 % (power 2.5) is not fitted (the data hold no share below
+25 %, so an onset below 25 % leaves every prediction of the data unchanged):
+among onsets at 25–40 % and powers 2–3 it gave the smallest ramp steps, and
+the rows with plain shares, with the onset at 25 % and with squared shares
+(the model before) show what it costs and gains.  Three more columns: the
+largest ΔE00 step along 5 % ramps between typical C, M and Y filaments, the
+largest along 5 % ramps between 60 random filament pairs (L* ≥ 18, seeded), and
 how far 2 % magenta moves a yellow.
 """
 
@@ -72,6 +76,10 @@ class Family:
     model: MixingModel
     fit: tuple[str, ...] = ()
     bounds: tuple[tuple[float, float], ...] = ()
+
+
+#: The soft onset of small shares in use (a design choice for smooth ramps, not fitted).
+ONSET = {"small_share": 0.4, "small_share_power": 2.5}
 
 
 def families(meng: bool) -> list[Family]:
@@ -122,20 +130,34 @@ def families(meng: bool) -> list[Family]:
         ),
         Family(
             "**in use**: two-constant KM (S ∝ Y^p), Otsu 2018 + Saunderson + averaged share "
-            "(p, a; body floor 0.01, ratio power 2)",
-            dataclasses.replace(sa, scatter_power=0.2, floor=0.01, ratio_power=2.0),
+            "(p, a; body floor 0.01, soft onset below 40 % shares, power 2.5)",
+            dataclasses.replace(sa, scatter_power=0.4, floor=0.01, **ONSET),
             ("scatter_power", "additive_share"),
             ((-3.0, 3.0), (0.0, 1.0)),
         ),
         Family(
-            "two-constant KM as above, ratio power 1 (plain KM ratios)",
+            "two-constant KM as above, plain shares (no onset)",
             dataclasses.replace(sa, scatter_power=0.4, floor=0.01),
             ("scatter_power", "additive_share"),
             ((-3.0, 3.0), (0.0, 1.0)),
         ),
         Family(
-            "two-constant KM as above, floor 1e-4 (p, a)",
-            dataclasses.replace(sa, scatter_power=0.2),
+            "two-constant KM as above, onset below 25 % (the data's smallest share), power 2.5",
+            dataclasses.replace(
+                sa, scatter_power=0.4, floor=0.01, small_share=0.25, small_share_power=2.5
+            ),
+            ("scatter_power", "additive_share"),
+            ((-3.0, 3.0), (0.0, 1.0)),
+        ),
+        Family(
+            "two-constant KM as above, squared shares instead of the onset (the model before)",
+            dataclasses.replace(sa, scatter_power=0.2, floor=0.01, ratio_power=2.0),
+            ("scatter_power", "additive_share"),
+            ((-3.0, 3.0), (0.0, 1.0)),
+        ),
+        Family(
+            "two-constant KM as in use, floor 1e-4 (p, a)",
+            dataclasses.replace(sa, scatter_power=0.4, **ONSET),
             ("scatter_power", "additive_share"),
             ((-3.0, 3.0), (0.0, 1.0)),
         ),
@@ -169,6 +191,8 @@ def describe(model: MixingModel) -> str:
         parts.append(f"floor={model.floor:g}")
         if model.ratio_power != 1.0:
             parts.append(f"ratio power={model.ratio_power:g}")
+        if model.small_share:
+            parts.append(f"onset below {model.small_share:g} (power {model.small_share_power:g})")
     if model.additive_share:
         parts.append(f"a={model.additive_share:g}")
     return " ".join(parts)
@@ -261,17 +285,34 @@ CMY_SETS = (
 )
 
 
-def ramp_figures(model: MixingModel) -> tuple[float, float]:
-    """Largest ΔE00 step of 5 % ramps between C, M, Y; ΔE00 of 2 % M in Y from Y."""
-    worst = 0.0
+def _random_pairs(n: int = 60) -> list[tuple[str, str]]:
+    """Seeded random filament pairs (L* ≥ 18: the darkest measured filament)."""
+    rng = np.random.default_rng(0)
+    out: list[tuple[str, str]] = []
+    while len(out) < n:
+        pair = tuple(f"#{v:06x}" for v in rng.integers(0, 0xFFFFFF, 2))
+        lab = color.srgb_to_lab(np.array([color.hex_to_rgb(h) for h in pair], float))
+        if (lab[:, 0] >= 18).all():
+            out.append(pair)
+    return out
+
+
+def ramp_figures(model: MixingModel) -> tuple[float, float, float]:
+    """Largest ΔE00 step of 5 % ramps between C, M, Y and between random pairs;
+    ΔE00 of 2 % M in Y from Y."""
     t = np.linspace(0, 1, 21)[:, None]
-    for cmy in CMY_SETS:
-        for a, b in ((0, 1), (0, 2), (1, 2)):
-            labs = mixing.predict_lab((cmy[a], cmy[b]), np.hstack([1 - t, t]), model)
-            worst = max(worst, float(color.delta_e00(labs[1:], labs[:-1]).max()))
+
+    def worst(pairs) -> float:
+        steps = [0.0]
+        for a, b in pairs:
+            labs = mixing.predict_lab((a, b), np.hstack([1 - t, t]), model)
+            steps.append(float(color.delta_e00(labs[1:], labs[:-1]).max()))
+        return max(steps)
+
+    cmy = [(s[a], s[b]) for s in CMY_SETS for a, b in ((0, 1), (0, 2), (1, 2))]
     yellow = color.srgb_to_lab(np.array(color.hex_to_rgb("#ffe000")))
     m2 = mixing.predict_lab(("#e0007a", "#ffe000"), np.array([[2.0, 98.0]]), model)[0]
-    return worst, float(color.delta_e00(m2, yellow))
+    return worst(cmy), worst(_random_pairs()), float(color.delta_e00(m2, yellow))
 
 
 def error_table(data: Data, fams: list[Family]) -> str:
@@ -281,7 +322,7 @@ def error_table(data: Data, fams: list[Family]) -> str:
         err, parts, full = cross_validate(data, fam)
         inside = color.delta_e00(predict(data, full, np.arange(len(data.target))), data.target)
         constants = ", ".join(f"{p}={getattr(full, p):.3g}" for p in fam.fit) or "-"
-        step, m2 = ramp_figures(full)
+        step, random_step, m2 = ramp_figures(full)
         rows.append(
             [
                 fam.label,
@@ -291,6 +332,7 @@ def error_table(data: Data, fams: list[Family]) -> str:
                 f"{np.median(err):.1f} / {np.percentile(err, 95):.1f}",
                 f"{np.median(inside):.1f} / {np.percentile(inside, 95):.1f}",
                 f"{step:.1f}",
+                f"{random_step:.1f}",
                 f"{m2:.1f}",
             ]
         )
@@ -304,6 +346,7 @@ def error_table(data: Data, fams: list[Family]) -> str:
             "all mixes: median / p95",
             "in sample: median / p95",
             "largest 5 % ramp step (C, M, Y)",
+            "largest 5 % ramp step (60 random pairs)",
             "2 % M in Y: ΔE00 from Y",
         ],
         rows,

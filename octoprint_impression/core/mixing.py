@@ -25,10 +25,11 @@ typed:
    filament (a user's filament is in no data set), so it is taken from the
    filament's lightness: ``S ∝ Y ** scatter_power`` (white pigment scatters,
    black absorbs: without it a quarter of black turns white into near black,
-   which the measurements contradict).  The shares enter squared
-   (``ratio_power``): the data hold no share below 25 %, and with plain
-   shares the first 5 % of a strong colourant moves the colour by up to
-   29 ΔE00 in one step.
+   which the measurements contradict).  A share below 40 % (``small_share``)
+   tints with a soft onset, ``r · x^2.5 (1 + 2.5 (1 − x))`` for
+   ``x = r / 0.4``, which meets the plain share at 40 % with the same slope:
+   the data hold no share below 25 %, and with plain shares the first 5 % of
+   a strong colourant moves the colour by up to 29 ΔE00 in one step.
 4. A share of the result is the ratio-weighted average of the filaments'
    reflectances instead: a passive mixing chamber leaves stripes, and the data
    it was fitted to are layer-interleaved prints, both of which average light
@@ -120,6 +121,15 @@ class MixingModel:
         of the ratios: above 1 a small share of a strong colourant tints
         less, so a ramp starts smoothly instead of with the steep first step
         of plain Kubelka–Munk.
+    small_share
+        Kubelka–Munk shares below this one tint with a soft onset (0: off):
+        share ``r`` becomes ``r · x**k (1 + k (1 − x))``, ``x = r /
+        small_share``, ``k = small_share_power`` (renormalised), which is 0
+        at 0 and meets ``r`` with the same slope at ``small_share``, so a
+        ratio ramp spreads the strong first steps of Kubelka–Munk over the
+        shares below it while larger shares mix as they are.
+    small_share_power
+        The onset's steepness ``k`` (larger: flatter start, later rise).
     match_inlets
         Add the correction, linear in the ratios, that makes pure inlets
         print exactly their own colour.
@@ -134,6 +144,8 @@ class MixingModel:
     scatter_power: float = 0.0
     floor: float = _R_FLOOR
     ratio_power: float = 1.0
+    small_share: float = 0.0
+    small_share_power: float = 2.0
     match_inlets: bool = True
 
     def __post_init__(self) -> None:
@@ -146,21 +158,26 @@ class MixingModel:
 #: The model every part of the plugin uses.  ``k1`` and ``k2`` are the
 #: textbook Saunderson values for a surface of refractive index about 1.5 (not
 #: fitted); ``scatter_power`` and ``additive_share`` are the two constants
-#: fitted to the measured mixes.  ``floor`` was chosen among 1e-4 … 3e-2 by the
-#: same cross-validation; ``ratio_power`` 2 is a design choice, not a fit: the
-#: data hold no mix below 25 %, and plain Kubelka–Munk (1) changes colour by
-#: up to 29 ΔE00 in the first 5 % of a C/M/Y ramp, 2 by at most 13, for 0.5
-#: ΔE00 of median error (benchmarks/bench_mixing.py: leave-one-filament-out
-#: median ΔE00 5.2, p95 13.9 on all mixes; 4.7 / 13.4 with 1).
+#: fitted to the measured mixes.  ``floor`` 0.01 was chosen among 1e-4 … 3e-2
+#: by the same cross-validation (the floor-1e-4 row of the benchmark shows
+#: what the choice is worth).  The soft onset below 40 % shares (power 2.5)
+#: is a design choice for smooth ramps, not a fit: the data hold no share
+#: below 25 %; among onsets at 25, 30, 35 and 40 % (powers 2, 2.5, 3) the
+#: largest 5 % ramp step shrinks as the onset widens, and 40 % with 2.5 was
+#: taken as the smoothest tried on C/M/Y and random ramps (not the one with
+#: the lowest cross-validated error, which is 25 %).  benchmarks/bench_mixing.py:
+#: leave-one-filament-out median ΔE00 4.7, p95 13.8 on all mixes; largest 5 %
+#: step on C/M/Y ramps 11.7 (squared shares, used before: 5.2 / 13.9 and 12.5).
 DEFAULT_MODEL = MixingModel(
     family="kubelka-munk",
     representation="otsu2018",
     surface_k1=0.04,
     surface_k2=0.6,
-    scatter_power=0.204,
-    additive_share=0.168,
+    scatter_power=0.432,
+    additive_share=0.166,
     floor=0.01,
-    ratio_power=2.0,
+    small_share=0.4,
+    small_share_power=2.5,
 )
 
 
@@ -262,6 +279,12 @@ def _add_surface(r_body: np.ndarray, k1: float, k2: float) -> np.ndarray:
     return k1 + (1.0 - k1) * (1.0 - k2) * r_body / (1.0 - k2 * r_body)
 
 
+def _soft_onset(x: np.ndarray, k: float) -> np.ndarray:
+    """``x**k (1 + k (1 - x))`` below 1, 1 above: rises from 0 and meets 1 with slope 0."""
+    x = np.clip(x, 0.0, 1.0)
+    return x**k * (1.0 + k * (1.0 - x))
+
+
 def _mix(prepared: PreparedInlets, weights: np.ndarray) -> np.ndarray:
     """Reflectance vectors ``(mixes, W)`` of normalised ``weights`` ``(mixes, inlets)``."""
     m = prepared.model
@@ -272,6 +295,8 @@ def _mix(prepared: PreparedInlets, weights: np.ndarray) -> np.ndarray:
         mixed = np.maximum(weights @ prepared.body, 0.0) ** m.yn_n
     else:
         ws = weights**m.ratio_power if m.ratio_power != 1.0 else weights
+        if m.small_share:
+            ws = ws * _soft_onset(weights / m.small_share, m.small_share_power)
         ws = ws * prepared.scatter
         ws = ws / ws.sum(axis=-1, keepdims=True)
         ks = ws @ prepared.body
