@@ -2,7 +2,9 @@
 # version_runs.sh VENV X.Y...: `make test`'s runs on the other Pythons the package claims and on
 # its oldest dependencies (README "How CI proves the versions").
 #
-#   VENV/lower-bounds   Python 3.9, constraints/lower-bounds.txt: the core suite
+#   VENV/lower-bounds   Python 3.9, constraints/lower-bounds.txt (the oldest dependencies and
+#                       the oldest OctoPrint the plugin loads in): the core suite, and a real
+#                       OctoPrint start plus one slice over REST (tests/server)
 #   VENV/pyX.Y          each X.Y given: the core suite and, for the oldest and the newest
 #                       X.Y, a real OctoPrint start plus one slice over REST (tests/server)
 #
@@ -19,13 +21,15 @@ mkdir -p "$LOGS"
 JOBS=${VERSION_JOBS:-2}
 
 # What catches version breakage: the pure core (pipeline, G-code, CLI in real subprocesses,
-# OctoPrint's own G-code analysis of our output), the architecture rules, and the CLI's
-# bad-input corpus.  The golden G-code files are byte-exact output of the main run's library
-# versions (SLIC and k-means round differently across numpy/scikit-image releases), so the
-# other runs check the properties of the G-code instead of its bytes.
-CORE=(tests/core tests/test_architecture.py tests/hardening/test_corpus_cli.py -k "not golden")
+# OctoPrint's own G-code analysis of our output, the golden G-code files byte for byte), the
+# architecture rules, and the CLI's bad-input corpus.
+CORE=(tests/core tests/test_architecture.py tests/hardening/test_corpus_cli.py)
 # A real `octoprint serve` with the plugin, its settings over REST, and one slice + print.
-SERVER=(tests/server/test_plugin_loads.py
+# (test_plugin_loads' third test checks the harness's users and OctoPrint's own access rules,
+# which differ between OctoPrint releases: OctoPrint 1.11.0 serves GET /api/settings to
+# anonymous callers; it is left to the main run.)
+SERVER=("tests/server/test_plugin_loads.py::test_plugin_is_enabled_in_plugin_manager"
+        "tests/server/test_plugin_loads.py::test_plugin_settings_are_served"
         "tests/server/test_slicing.py::test_slice_a_photograph_and_print_it")
 PYTEST=(-q -x -p no:cacheprovider -m "not browser" --timeout=300)
 
@@ -33,8 +37,11 @@ names=() cmds=()
 add() { names+=("$1"); cmds+=("$2"); }
 q() { printf '%q ' "$@"; }
 
-add "lower-bounds (Python 3.9, constraints/lower-bounds.txt): core" \
-    "$(q "$VENV/lower-bounds/bin/python" -m pytest "${PYTEST[@]}" "${CORE[@]}")"
+lb=$VENV/lower-bounds/bin/python
+add "lower bounds (Python 3.9, constraints/lower-bounds.txt): core" \
+    "$(q "$lb" -m pytest "${PYTEST[@]}" "${CORE[@]}")"
+add "lower bounds (Python 3.9, OctoPrint 1.11.0): OctoPrint start + REST slice" \
+    "$(q "$lb" -m pytest "${PYTEST[@]}" "${SERVER[@]}")"
 versions=("$@")
 for i in "${!versions[@]}"; do
     v=${versions[$i]}
