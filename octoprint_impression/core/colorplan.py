@@ -257,7 +257,7 @@ def plan_candidates(settings: Settings) -> tuple[PlanMix, ...]:
 
 #: Extra weight of ΔL* in the perceptual intent's choice and assignment of mixes
 #: (:func:`~.image.mapping.distance`); chosen from ``benchmarks/bench_plan.py``.
-PERCEPTUAL_LIGHTNESS_WEIGHT = 3.0
+PERCEPTUAL_LIGHTNESS_WEIGHT = 2.5
 
 
 def intent_targets(

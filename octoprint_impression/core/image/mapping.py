@@ -199,7 +199,7 @@ def choose_mixes(
 CHROMA_KNEE = 0.7
 #: Share of the gamut's lightness range at each end into which the picture's darker
 #: (lighter) tones are compressed; lightness between the two stays as it is.
-LIGHTNESS_KNEE = 0.3
+LIGHTNESS_KNEE = 0.35
 #: Below this volume (CIELAB units³) a gamut is taken as flat: chroma is kept.
 MIN_HULL_VOLUME = 100.0
 #: The picture's lightness range is taken between these weighted percentiles
