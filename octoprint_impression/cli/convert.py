@@ -6,7 +6,7 @@
 
 The default printer is ``Settings()``: a 200 × 200 mm bed, the default
 palette (cyan, magenta, yellow and their 50/50 pairs) and the
-"marlin-vtools" dialect.  Every output is written atomically and only when
+"marlin-inplace" dialect.  Every output is written atomically and only when
 the whole conversion succeeds; bad input exits with code 2 and one line
 ``error: …``.
 """
@@ -43,9 +43,11 @@ examples:
 default printer: Settings() defaults, a 200 x 200 mm bed, the default palette
 (Cyan, Magenta, Yellow and their 50/50 pairs), 3 layers of 0.4 mm lines, 220 C.
 
-dialects (machine.dialect): marlin-vtools (M163/M164 then Tn, default),
-marlin-direct (M165), reprapfirmware (M567, needs a mixing tool 0 from M563),
-kalico (SET_MIXING_EXTRUDER).
+dialects (machine.dialect): marlin-inplace (T0, each mix redefines it with
+M163/M164 S0, default), marlin-vtools (M163/M164 per mix then Tn; OctoPrint
+needs a printer profile with that many tools), marlin-direct (M165),
+reprapfirmware (M567, needs a mixing tool 0 from M563), kalico
+(SET_MIXING_EXTRUDER).
 """
 
 
