@@ -42,9 +42,9 @@ from .calibration_api import CALIBRATION_COMMANDS, worker_error_response
 from .core.config import DIALECTS, field_schema, settings_from_dict, settings_to_dict
 from .core.errors import ConfigError
 from .slicer import PROFILE_KEYS, build_settings
+from .worker import WorkerCancelled, WorkerError
 
 __all__ = ["COMMANDS", "ImpressionApi", "SlicingEvents", "refuse_non_object_commands"]
-from .worker import WorkerCancelled, WorkerError
 
 COMMANDS: dict[str, list[str]] = {
     "colors": ["palette"],
