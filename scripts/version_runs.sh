@@ -32,6 +32,9 @@ SERVER=("tests/server/test_plugin_loads.py::test_plugin_is_enabled_in_plugin_man
         "tests/server/test_plugin_loads.py::test_plugin_settings_are_served"
         "tests/server/test_slicing.py::test_slice_a_photograph_and_print_it")
 PYTEST=(-q -x -p no:cacheprovider -m "not browser" --timeout=300)
+# Extra pytest arguments for every run (e.g. VERSION_PYTEST_ARGS="--deselect tests/x.py::t").
+read -r -a extra <<<"${VERSION_PYTEST_ARGS:-}"
+PYTEST+=("${extra[@]}")
 
 names=() cmds=()
 add() { names+=("$1"); cmds+=("$2"); }
