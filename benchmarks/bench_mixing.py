@@ -28,8 +28,10 @@ sample; prediction well under one SLIC pass.
 
 The model in use has two fitted constants; its body-reflectance floor (0.01)
 was chosen among 1e-4, 1e-3, 3e-3, 1e-2 and 3e-2 by this same
-cross-validation, so its out-of-sample figure is slightly optimistic (the
-row with floor 1e-4 shows by how much the choice helped).  Its soft onset of
+cross-validation, so its out-of-sample figure could be slightly optimistic
+(the row with floor 1e-4 shows by how much the choice helped);
+``--nested-floor`` repeats the cross-validation with the floor chosen inside
+each fold by an inner leave-one-filament-out on the training filaments only.  Its soft onset of
 shares below 40 % (power 2.5) is not fitted (the data hold no share below
 25 %, so an onset below 25 % leaves every prediction of the data unchanged):
 among onsets at 25–40 % and powers 2–3 it gave the smallest ramp steps, and
@@ -270,6 +272,46 @@ def cross_validate(data: Data, family: Family) -> tuple[np.ndarray, np.ndarray, 
     return np.concatenate(errors), np.concatenate(parts), full
 
 
+def _folds(data: Data, rows: np.ndarray):
+    """(test, train) row indices, one pair per filament left out of ``rows``."""
+    for name in sorted(set(data.filament)):
+        cols = [i for i, f in enumerate(data.filament) if f == name]
+        test = rows[(data.weights[rows][:, cols] > 0).any(axis=1)]
+        if len(test):
+            yield test, np.setdiff1d(rows, test)
+
+
+#: The body-reflectance floors the model's floor was chosen among.
+FLOORS = (1e-4, 1e-3, 3e-3, 1e-2, 3e-2)
+
+
+def nested_floor(data: Data, family: Family) -> tuple[np.ndarray, np.ndarray, list[float]]:
+    """Cross-validation with the floor chosen inside each fold (nested).
+
+    For each filament left out, every floor of :data:`FLOORS` is scored by a
+    leave-one-filament-out cross-validation on the remaining filaments
+    alone (mean ΔE00), the best is fitted to them, and the left-out mixes
+    are predicted: the choice of the floor never sees them.
+    """
+    errors, parts, chosen = [], [], []
+    for test, train in _folds(data, np.arange(len(data.target))):
+        scores = []
+        for floor in FLOORS:
+            fam = dataclasses.replace(family, model=dataclasses.replace(family.model, floor=floor))
+            inner = [
+                color.delta_e00(predict(data, fit(data, fam, itrain), itest), data.target[itest])
+                for itest, itrain in _folds(data, train)
+            ]
+            scores.append(float(np.mean(np.concatenate(inner))))
+        floor = FLOORS[int(np.argmin(scores))]
+        fam = dataclasses.replace(family, model=dataclasses.replace(family.model, floor=floor))
+        model = fit(data, fam, train)
+        errors.append(color.delta_e00(predict(data, model, test), data.target[test]))
+        parts.append(data.parts[test])
+        chosen.append(floor)
+    return np.concatenate(errors), np.concatenate(parts), chosen
+
+
 def _stats(e: np.ndarray) -> str:
     if not len(e):
         return "-"
@@ -453,6 +495,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--repeat", type=int, default=5, help="timing repeats (median)")
     parser.add_argument("--quick", action="store_true", help="fewer timing repeats")
+    parser.add_argument(
+        "--nested-floor",
+        action="store_true",
+        help="also the model in use with its floor chosen by nested cross-validation "
+        "(a few minutes)",
+    )
     args = parser.parse_args(argv)
     warnings.simplefilter("ignore")
     if not os.path.isfile(args.data):
@@ -471,6 +519,20 @@ def main(argv: list[str] | None = None) -> int:
         "",
         error_table(data, fams),
         "",
+    ]
+    if args.nested_floor:
+        in_use = next(f for f in fams if f.label.startswith("**in use**"))
+        err, parts, chosen = nested_floor(data, in_use)
+        out += [
+            "Model in use with its floor chosen inside each fold (nested "
+            f"leave-one-filament-out among {', '.join(f'{f:g}' for f in FLOORS)}): "
+            f"2 filaments {_stats(err[parts == 2])}, 3 filaments {_stats(err[parts == 3])}, "
+            f"all mixes {np.median(err):.1f} / {np.percentile(err, 95):.1f}; floors chosen: "
+            + ", ".join(f"{f:g} ×{chosen.count(f)}" for f in sorted(set(chosen)))
+            + ".",
+            "",
+        ]
+    out += [
         "Prediction time (`mixing.predict_lab`; cold: spectra recovered for a new set of "
         "inlets; warm: cached), as a ratio to one SLIC pass:",
         "",

@@ -68,7 +68,7 @@ ISSUE_BENCHES = [
     ("bench_toolpath.py", ["--width", "50"], "Toolpaths and G-code against the paper's intent"),
     ("bench_convert.py", ["--quick"], "Conversion, contour and walk"),
     ("bench_serial.py", ["--rounds", "2"], "Serial line rate while slicing"),
-    ("bench_mixing.py", ["--quick"], "Mixing model"),
+    ("bench_mixing.py", ["--quick", "--nested-floor"], "Mixing model"),
 ]
 
 
