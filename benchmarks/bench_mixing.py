@@ -34,8 +34,9 @@ cross-validation, so its out-of-sample figure could be slightly optimistic
 each fold by an inner leave-one-filament-out on the training filaments only.  Its soft onset of
 shares below 40 % (power 2.5) is not fitted (the data hold no share below
 25 %, so an onset below 25 % leaves every prediction of the data unchanged):
-among onsets at 25–40 % and powers 2–3 it gave the smallest ramp steps, and
-the rows with plain shares, with the onset at 25 % and with squared shares
+among onsets at 25–40 % and powers 2–3 it gave the smallest ramp steps
+(wider onsets, 50–60 %, were tried afterwards: C/M/Y steps 10.7–11.3 but a
+median of 5.0–5.2, as they reach into the measured shares), and the rows with plain shares, with the onset at 25 % and with squared shares
 (the model before) show what it costs and gains.  Three more columns: the
 largest ΔE00 step along 5 % ramps between typical C, M and Y filaments, the
 largest along 5 % ramps between 60 random filament pairs (L* ≥ 18, seeded), and

@@ -159,13 +159,16 @@ class MixingModel:
 #: textbook Saunderson values for a surface of refractive index about 1.5 (not
 #: fitted); ``scatter_power`` and ``additive_share`` are the two constants
 #: fitted to the measured mixes.  ``floor`` 0.01 was chosen among 1e-4 … 3e-2
-#: by the same cross-validation (the floor-1e-4 row of the benchmark shows
-#: what the choice is worth).  The soft onset below 40 % shares (power 2.5)
+#: by the same cross-validation; chosen inside each fold instead (nested,
+#: ``bench_mixing.py --nested-floor``) it is 0.01 in all 18 folds, so the
+#: figure below is not flattered by the choice.  The soft onset below 40 % shares (power 2.5)
 #: is a design choice for smooth ramps, not a fit: the data hold no share
 #: below 25 %; among onsets at 25, 30, 35 and 40 % (powers 2, 2.5, 3) the
 #: largest 5 % ramp step shrinks as the onset widens, and 40 % with 2.5 was
 #: taken as the smoothest tried on C/M/Y and random ramps (not the one with
-#: the lowest cross-validated error, which is 25 %).  benchmarks/bench_mixing.py:
+#: the lowest cross-validated error, which is 25 %; wider onsets, 50–60 %,
+#: smooth ramps a little more but reach into the measured shares and cost
+#: median error, 5.0–5.2).  benchmarks/bench_mixing.py:
 #: leave-one-filament-out median ΔE00 4.7, p95 13.8 on all mixes; largest 5 %
 #: step on C/M/Y ramps 11.7 (squared shares, used before: 5.2 / 13.9 and 12.5).
 DEFAULT_MODEL = MixingModel(
