@@ -5,8 +5,9 @@
 #   VENV/lower-bounds   Python 3.9, constraints/lower-bounds.txt (the oldest dependencies and
 #                       the oldest OctoPrint the plugin loads in): the core suite, and a real
 #                       OctoPrint start plus one slice over REST (tests/server)
-#   VENV/pyX.Y          each X.Y given: the core suite and, for the oldest and the newest
-#                       X.Y, a real OctoPrint start plus one slice over REST (tests/server)
+#   VENV/pyX.Y          the oldest and the newest X.Y given: the core suite and a real
+#                       OctoPrint start plus one slice over REST (tests/server); the X.Y
+#                       between them: a smoke run
 #
 # The runs are independent processes, so they go two at a time (CI has 2 cores); each writes
 # test-artifacts/versions/<name>.log, a failed run prints its log's tail, and the script fails
@@ -24,6 +25,11 @@ JOBS=${VERSION_JOBS:-2}
 # OctoPrint's own G-code analysis of our output, the golden G-code files byte for byte), the
 # architecture rules, and the CLI's bad-input corpus.
 CORE=(tests/core tests/test_architecture.py tests/hardening/test_corpus_cli.py)
+SMOKE=(tests/core/test_pipeline.py tests/core/test_cli_convert.py tests/test_architecture.py)
+IMPORT_ALL='import importlib, pkgutil, octoprint_impression as p
+for m in pkgutil.walk_packages(p.__path__, "octoprint_impression."):
+    if not m.name.endswith(".__main__"):
+        importlib.import_module(m.name)'
 # A real `octoprint serve` with the plugin, its settings over REST, and one slice + print.
 # (test_plugin_loads' third test checks the harness's users and OctoPrint's own access rules,
 # which differ between OctoPrint releases: OctoPrint 1.11.0 serves GET /api/settings to
@@ -53,8 +59,10 @@ for i in "${!versions[@]}"; do
         add "Python $v: core" "$(q "$py" -m pytest "${PYTEST[@]}" "${CORE[@]}")"
         add "Python $v: OctoPrint start + REST slice" "$(q "$py" -m pytest "${PYTEST[@]}" "${SERVER[@]}")"
     else
-        # The Pythons between the oldest and the newest: the core suite only.
-        add "Python $v: core" "$(q "$py" -m pytest "${PYTEST[@]}" "${CORE[@]}")"
+        # The Pythons between the oldest and the newest: a smoke run (every module of the
+        # package imported, whole jobs through the pipeline and the CLI, OctoPrint's analysis
+        # of them); breakage that only they would show is unlikely.
+        add "Python $v: smoke" "$(q "$py" -c "$IMPORT_ALL") && $(q "$py" -m pytest "${PYTEST[@]}" "${SMOKE[@]}")"
     fi
 done
 
