@@ -262,7 +262,7 @@ $(function () {
                 _.sprintf(
                     gettext("%(sets)s sets of %(inlets)d from %(spools)d spools ranked."),
                     {
-                        sets: (st.sets_total || 0).toLocaleString(),
+                        sets: UI.formatNumber(st.sets_total || 0),
                         inlets: st.inlets || 0,
                         spools: st.spools || 0
                     }
@@ -277,7 +277,7 @@ $(function () {
                             return {name: i.name, color: i.color};
                         }),
                         mixes: set.mixes,
-                        deltaE: set.mean_delta_e00.toFixed(1),
+                        deltaE: UI.formatNumber(set.mean_delta_e00, 1),
                         thumbnail: set.thumbnail_png,
                         palette: set.palette,
                         loaded: ko.observable(false)
