@@ -255,6 +255,11 @@ class ImpressionApi:
                 flask.jsonify({"error": gettext("overrides must map setting names to values")}),
                 400,
             )
+        compare = data.get("compare_intents", False)
+        if not isinstance(compare, bool):
+            return flask.make_response(
+                flask.jsonify({"error": gettext("compare_intents must be true or false")}), 400
+            )
         try:
             settings = build_settings(
                 self._stored(), overrides, self._plugin.current_printer_profile()
@@ -265,7 +270,12 @@ class ImpressionApi:
             "path": path,
             "download_url": flask.url_for("index") + "downloads/files/local/" + quote(path),
         }
-        job = self._plugin.previews.submit(absolute, settings_to_dict(settings), source)
+        job = self._plugin.previews.submit(
+            absolute,
+            settings_to_dict(settings),
+            source,
+            {"compare_intents": True} if compare else None,
+        )
         body = job.as_dict()
         if job.status == "done":
             return flask.jsonify(body)

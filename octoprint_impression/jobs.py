@@ -66,6 +66,7 @@ def preview_job(request: dict[str, Any], progress: Any) -> dict[str, Any]:
         progress=progress,
         source_name=request.get("source_name"),
         predict=True,
+        compare_intents=bool(request.get("compare_intents")),
     )
     return preview_payload(result)
 

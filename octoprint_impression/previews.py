@@ -35,14 +35,17 @@ _MAX_CONCURRENT = 1
 PREVIEW_TIME_LIMIT_S = 300.0
 
 
-def cache_key(abs_path: str, settings_tree: dict[str, Any]) -> str:
-    """Key of a preview: the file's identity and the complete settings."""
+def cache_key(
+    abs_path: str, settings_tree: dict[str, Any], options: dict[str, Any] | None = None
+) -> str:
+    """Key of a preview: the file's identity, the complete settings and the job's options."""
     st = os.stat(abs_path)
     ident = {
         "path": os.path.realpath(abs_path),
         "size": st.st_size,
         "mtime_ns": st.st_mtime_ns,
         "settings": settings_tree,
+        "options": options or {},
     }
     blob = json.dumps(ident, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(blob.encode("utf-8")).hexdigest()
@@ -148,9 +151,15 @@ class PreviewManager:
         abs_path: str,
         settings_tree: dict[str, Any],
         source: dict[str, Any],
+        options: dict[str, Any] | None = None,
     ) -> PreviewJob:
-        """Start a preview, or answer it from the cache (status ``done`` at once)."""
-        key = cache_key(abs_path, settings_tree)
+        """Start a preview, or answer it from the cache (status ``done`` at once).
+
+        ``options`` are the preview job's own arguments beside the settings
+        (``compare_intents``: also plan the other rendering intent).
+        """
+        options = dict(options or {})
+        key = cache_key(abs_path, settings_tree, options)
         job = PreviewJob(id=uuid.uuid4().hex, key=key, source_path=source.get("path"))
         # The newest preview of a file replaces those still waiting for it: when a
         # slider moves repeatedly only its last position matters.
@@ -168,7 +177,7 @@ class PreviewManager:
         self._remember(job)
         thread = threading.Thread(
             target=self._run,
-            args=(job, abs_path, settings_tree, source),
+            args=(job, abs_path, settings_tree, source, options),
             name=f"impression-preview-{job.id[:8]}",
             daemon=True,
         )
@@ -209,14 +218,19 @@ class PreviewManager:
                 self._jobs.pop(old.id, None)
 
     def _run(
-        self, job: PreviewJob, abs_path: str, settings_tree: dict[str, Any], source: dict[str, Any]
+        self,
+        job: PreviewJob,
+        abs_path: str,
+        settings_tree: dict[str, Any],
+        source: dict[str, Any],
+        options: dict[str, Any],
     ) -> None:
         def on_progress(fraction: float) -> None:
             job.progress = max(job.progress, min(1.0, fraction))
 
         worker = WorkerJob(
             "preview",
-            {"image": abs_path, "settings": settings_tree},
+            {**options, "image": abs_path, "settings": settings_tree},
             on_progress=on_progress,
             warm=self.warm,
         )

@@ -45,6 +45,7 @@ PROFILE_KEYS = [
     "placement.height_mm",
     "image.k",
     "image.palette_mode",
+    "image.intent",
     "toolpath.strategy",
 ]
 

@@ -20,13 +20,14 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
-from .colorplan import load_for_settings, make_color_plan
+from .colorplan import load_for_settings, make_color_plan, prepare_picture
 from .config import Settings
 from .fileio import atomic_output
 from .gcode.estimate import GcodeStats
 from .gcode.format import NullSink
 from .gcode.writer import check_settings, write_gcode
 from .image.io import LoadedImage
+from .intent_compare import IntentPlan, intent_plan, plan_other
 from .jsonsafe import json_safe
 from .plan import ColorPlan
 from .progress import Progress
@@ -86,6 +87,9 @@ class PreviewResult:
     #: The predicted print (``preview(..., predict=True)``): the simulation of
     #: the very G-code :func:`convert` would write, against the source image.
     predicted: Evaluation | None = None
+    #: With ``preview(..., compare_intents=True)``: the chosen intent's plan
+    #: (``plan``) and the other intent's, each with its comparison figures.
+    intents: tuple[IntentPlan, ...] = ()
 
 
 def _timed(fn: Callable[[], T]) -> tuple[T, float]:
@@ -192,6 +196,7 @@ def preview(
     progress: Progress = Progress(),
     source_name: str | None = None,
     predict: bool = False,
+    compare_intents: bool = False,
 ) -> PreviewResult:
     """Run the pipeline without writing a file, for the UI preview.
 
@@ -200,22 +205,40 @@ def preview(
     With ``predict``, the G-code text is kept in memory instead and read back
     by the print simulator (:func:`.simulate.evaluate.evaluate`): the
     predicted print and its ΔE00 against the source land in
-    ``PreviewResult.predicted``.
+    ``PreviewResult.predicted``.  With ``compare_intents``, the other
+    rendering intent's colour plan (only the plan: no toolpath, no G-code) is
+    made from the same prepared picture (one SLIC pass for both) and both
+    plans with their figures land in ``PreviewResult.intents``, the chosen
+    intent first.
 
     Raises
     ------
     ImageError, ConfigError, PlacementError, NothingToPrint, Cancelled
     """
     name = _source_name(image, source_name)
-    job = progress.sub(0.0, PREDICT_SHARE) if predict else progress
-    if predict:
-        image = load_for_settings(image, settings)  # once, for the plan and the comparison
-    plan, toolpath, times = _plan_and_toolpath(image, settings, job)
+    tail = PREDICT_SHARE if predict else 1.0
+    # The other intent's plan costs about a cluster/cleanup stage: a small share.
+    job_end = tail * (0.9 if compare_intents else 1.0)
+    job = progress.sub(0.0, job_end)
+    if predict or compare_intents:
+        image = load_for_settings(image, settings)  # once, for the plans and the comparison
+    plan_input: Any = image
+    if compare_intents:
+        check_settings(settings)
+        lo, hi = STAGES["plan"]
+        plan_input = prepare_picture(image, settings, job.sub(lo, hi))
+    plan, toolpath, times = _plan_and_toolpath(plan_input, settings, job)
     lo, hi = STAGES["gcode"]
     sink: Any = io.StringIO() if predict else NullSink()
     gcode, times["gcode"] = _timed(
         lambda: write_gcode(toolpath, settings, sink, source_name=name, progress=job.sub(lo, hi))
     )
+    intents: tuple[IntentPlan, ...] = ()
+    if compare_intents:
+        other, times["other_intent_plan"] = _timed(
+            lambda: plan_other(plan_input, settings, progress.sub(job_end, tail))
+        )
+        intents = (intent_plan(plan, plan_input), other)
     predicted = None
     if predict:
         progress.sub(PREDICT_SHARE, 1.0).report(0.0)
@@ -230,4 +253,5 @@ def preview(
         gcode.to_analysis(),
         _summary(plan, toolpath, gcode, times),
         predicted,
+        intents,
     )

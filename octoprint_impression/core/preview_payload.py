@@ -35,7 +35,9 @@ def preview_payload(result: Any) -> dict[str, Any]:
     dict
         ``plan_png`` (data URL), ``toolpath`` (:func:`~.preview.toolpath_to_preview`),
         ``stats`` (the job's figures) and, for a predicting preview, ``predicted``
-        (:func:`predicted_payload`).
+        (:func:`predicted_payload`) and, for a preview comparing the rendering
+        intents, ``intents``: the chosen intent's plan and the other's, each
+        ``{"intent", "plan_png", "mean_delta_e00", "lightness_r", "mixes"}``.
     """
     from .colorplan import plan_to_png
     from .preview import toolpath_to_preview
@@ -47,6 +49,19 @@ def preview_payload(result: Any) -> dict[str, Any]:
     }
     if result.predicted is not None:
         payload["predicted"] = predicted_payload(result.predicted)
+    intents = getattr(result, "intents", ())
+    if intents:
+        payload["intents"] = [
+            {
+                "intent": item.intent,
+                # the chosen intent's picture is plan_png already
+                "plan_png": payload["plan_png"] if i == 0 else data_url(plan_to_png(item.plan)),
+                "mean_delta_e00": item.mean_delta_e00,
+                "lightness_r": item.lightness_r,
+                "mixes": len(item.plan.mixes),
+            }
+            for i, item in enumerate(intents)
+        ]
     return json_safe(payload)
 
 

@@ -192,3 +192,57 @@ def test_a_newer_preview_of_a_file_replaces_the_waiting_one(
     _post(server, {"command": "cancel_preview", "job": running})
     assert _wait_job(server, running, timeout=30)["status"] == "cancelled"
     assert _wait_job(server, newest)["status"] == "done"
+
+
+def test_a_preview_compares_both_rendering_intents(
+    octoprint_server: OctoPrintServer, photo_png: Path
+) -> None:
+    server = octoprint_server
+    server.upload(photo_png, name="preview/intents.png")
+    base = {
+        "command": "preview",
+        "path": "preview/intents.png",
+        "overrides": {"placement.width_mm": 30, "image.k": 4, "image.intent": "colorimetric"},
+    }
+    # Without the option: the chosen intent's job only.
+    plain = _post(server, base)
+    assert plain.status_code == 202, plain.text
+    assert "intents" not in _wait_job(server, plain.json()["job"])["result"]
+
+    # With it: not answered from the plain preview's cache entry, and both plans come back,
+    # the chosen intent's first (its picture is the job's plan), each with its figures.
+    compared = _post(server, dict(base, compare_intents=True))
+    assert compared.status_code == 202, compared.text
+    result = _wait_job(server, compared.json()["job"])["result"]
+    chosen, other = result["intents"]
+    assert (chosen["intent"], other["intent"]) == ("colorimetric", "perceptual")
+    assert chosen["plan_png"] == result["plan_png"]
+    assert base64.b64decode(other["plan_png"].split(",", 1)[1]).startswith(b"\x89PNG")
+    assert other["plan_png"] != chosen["plan_png"]
+    for plan in (chosen, other):
+        assert plan["mean_delta_e00"] > 0 and -1 <= plan["lightness_r"] <= 1
+        assert 1 <= plan["mixes"] <= 4
+    # Colorimetric aims at the least ΔE00, perceptual at the picture's lightness structure.
+    assert chosen["mean_delta_e00"] <= other["mean_delta_e00"]
+    assert other["lightness_r"] > chosen["lightness_r"]
+
+    # The compared plan is the very plan that intent's own preview makes (one shared SLIC
+    # pass gives the same plan as a job of its own).
+    flipped = _post(
+        server,
+        dict(
+            base,
+            compare_intents=True,
+            overrides={**base["overrides"], "image.intent": "perceptual"},
+        ),
+    )
+    assert flipped.status_code == 202, flipped.text
+    again = _wait_job(server, flipped.json()["job"])["result"]["intents"]
+    assert [p["intent"] for p in again] == ["perceptual", "colorimetric"]
+    assert again[0]["plan_png"] == other["plan_png"] and again[1]["plan_png"] == chosen["plan_png"]
+    assert again[0]["mean_delta_e00"] == other["mean_delta_e00"]
+    assert again[0]["lightness_r"] == other["lightness_r"]
+
+    # A wrong type is refused readably.
+    bad = _post(server, dict(base, compare_intents="yes"))
+    assert bad.status_code == 400 and "compare_intents" in bad.json()["error"]

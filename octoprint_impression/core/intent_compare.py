@@ -1,0 +1,124 @@
+"""The other rendering intent's colour plan, for the preview's comparison.
+
+The preview shows the chosen intent's whole job (plan, toolpath, G-code,
+predicted print) and, beside it, only the colour plan the other intent would
+make of the same picture: both plans share one :class:`~.colorplan.PreparedPicture`
+(one load, one resample, one SLIC pass), so the comparison costs a cluster,
+cleanup and order stage, not a second job.
+
+Each plan comes with the figures of ``benchmarks/bench_plan.py``'s intent
+table: its mean ΔE00 against the picture (the plan's own stat) and the
+Pearson correlation of the picture's and the plan's lightness, both blurred
+by about 1 mm ("is the structure still there").
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .colorplan import PreparedPicture, make_color_plan
+from .config import INTENTS, Settings
+from .plan import ColorPlan
+from .progress import Progress
+
+__all__ = ["LIGHTNESS_BLUR_MM", "IntentPlan", "lightness_correlation", "other_intent", "plan_other"]
+
+#: Blur of the lightness correlation, as in the benchmark's intent table.
+LIGHTNESS_BLUR_MM = 1.0
+
+
+@dataclass(frozen=True)
+class IntentPlan:
+    """A colour plan under one rendering intent with its comparison figures.
+
+    Attributes
+    ----------
+    intent
+        ``"perceptual"`` or ``"colorimetric"``.
+    plan
+        The colour plan.
+    mean_delta_e00
+        Mean ΔE00 of the plan against the picture (``plan.stats``).
+    lightness_r
+        Pearson r of picture and plan lightness blurred by
+        :data:`LIGHTNESS_BLUR_MM`; NaN when either is flat.
+    """
+
+    intent: str
+    plan: ColorPlan
+    mean_delta_e00: float
+    lightness_r: float
+
+
+def other_intent(intent: str) -> str:
+    """The rendering intent that is not ``intent``."""
+    return next(i for i in INTENTS if i != intent)
+
+
+def lightness_correlation(
+    plan: ColorPlan, prepared: PreparedPicture, blur_mm: float = LIGHTNESS_BLUR_MM
+) -> float:
+    """Pearson r of the picture's and the plan's lightness, both blurred (masked).
+
+    Parameters
+    ----------
+    plan
+        A plan made from ``prepared`` (same grid).
+    prepared
+        The picture on the print grid.
+    blur_mm
+        Standard deviation of the Gaussian blur in millimetres.
+
+    Returns
+    -------
+    float
+        r in [-1, 1], or NaN when either blurred lightness map is constant.
+    """
+    from scipy.ndimage import gaussian_filter
+
+    picture_l = prepared.image8.image_lab()[..., 0]
+    mix_l = np.array([m.lab[0] for m in plan.mixes], dtype=np.float64)
+    mask = (plan.cells >= 0) & (prepared.image8.index >= 0)
+    if not mask.any():
+        return math.nan
+    plan_l = np.where(mask, mix_l[np.maximum(plan.cells, 0)], 0.0)
+    sigma_px = blur_mm / plan.cell_pitch_mm
+    weight = mask.astype(np.float64)
+    # Normalised convolution: the blur does not pull edges toward the unpainted zeros.
+    den = np.maximum(gaussian_filter(weight, sigma_px), 1e-9)
+    a = (gaussian_filter(np.where(mask, picture_l, 0.0), sigma_px) / den)[mask]
+    b = (gaussian_filter(plan_l, sigma_px) / den)[mask]
+    if a.std() < 1e-9 or b.std() < 1e-9:
+        return math.nan
+    return float(np.corrcoef(a, b)[0, 1])
+
+
+def intent_plan(plan: ColorPlan, prepared: PreparedPicture) -> IntentPlan:
+    """A plan made from ``prepared`` with its comparison figures."""
+    return IntentPlan(
+        intent=str(plan.stats.get("intent")),
+        plan=plan,
+        mean_delta_e00=float(plan.stats["mean_delta_e00"]),
+        lightness_r=lightness_correlation(plan, prepared),
+    )
+
+
+def plan_other(
+    prepared: PreparedPicture, settings: Settings, progress: Progress = Progress()
+) -> IntentPlan:
+    """The colour plan of the intent ``settings`` do not choose, from the same picture.
+
+    Raises
+    ------
+    ConfigError, NothingToPrint, Cancelled
+        As :func:`~.colorplan.make_color_plan`.
+    """
+    other = dataclasses.replace(
+        settings,
+        image=dataclasses.replace(settings.image, intent=other_intent(settings.image.intent)),
+    )
+    return intent_plan(make_color_plan(prepared, other, progress), prepared)
