@@ -30,15 +30,19 @@
 
     /**
      * Start a preview of the local file ``path`` with dotted ``overrides``
-     * (e.g. {"image.k": 8}). Resolves with {job, status[, result]}.
+     * (e.g. {"image.k": 8}). ``options`` may hold compare_intents (also plan
+     * the other rendering intent, for comparison). Resolves with
+     * {job, status[, result]}.
      */
-    OctoPrintImpressionClient.prototype.preview = function (path, overrides, opts) {
-        return this.base.simpleApiCommand(
-            PLUGIN,
-            "preview",
-            {path: path, overrides: overrides || {}},
-            opts
-        );
+    OctoPrintImpressionClient.prototype.preview = function (
+        path,
+        overrides,
+        options,
+        opts
+    ) {
+        var data = {path: path, overrides: overrides || {}};
+        if (options && options.compare_intents) data.compare_intents = true;
+        return this.base.simpleApiCommand(PLUGIN, "preview", data, opts);
     };
 
     /** State of a preview job: {job, status, progress, error, result}. */

@@ -81,6 +81,7 @@ $(function () {
         self.k = ko.observable(6);
         self.strategy = ko.observable("contour");
         self.paletteMode = ko.observable("nearest");
+        self.intent = ko.observable("perceptual");
         self.strategies = [
             {id: "contour", name: gettext("Contours")},
             {id: "walk", name: gettext("Walk")}
@@ -90,6 +91,14 @@ $(function () {
             {id: "distinct", name: gettext("Distinct mixes")},
             {id: "auto", name: gettext("Automatic")}
         ];
+        self.intents = [
+            {id: "perceptual", name: gettext("Perceptual")},
+            {id: "colorimetric", name: gettext("Colorimetric")}
+        ];
+        self.intentName = function (id) {
+            var found = _.findWhere(self.intents, {id: id});
+            return found ? found.name : id;
+        };
 
         self._loadJobDefaults = function () {
             var s = self.settingsViewModel.settings;
@@ -100,6 +109,7 @@ $(function () {
             self.k(p.image.k());
             self.strategy(p.toolpath.strategy());
             self.paletteMode(p.image.palette_mode());
+            self.intent(p.image.intent());
         };
 
         /** The job's choices as dotted overrides (numbers as numbers). */
@@ -107,7 +117,8 @@ $(function () {
             var o = {
                 "image.k": parseInt(self.k(), 10),
                 "toolpath.strategy": self.strategy(),
-                "image.palette_mode": self.paletteMode()
+                "image.palette_mode": self.paletteMode(),
+                "image.intent": self.intent()
             };
             var width = String(self.widthMm() === null ? "" : self.widthMm()).trim();
             if (width !== "") {
@@ -148,7 +159,8 @@ $(function () {
             self.running(true);
             self.progress(0);
             OctoPrint.plugins.impression
-                .preview(path, self.overrides())
+                // the other intent's colour plan comes along for comparison
+                .preview(path, self.overrides(), {compare_intents: true})
                 .done(function (data) {
                     self._onJobState(data, path);
                 })
@@ -249,6 +261,40 @@ $(function () {
             var r = self.result();
             return r && r.plan_png;
         });
+        // Both rendering intents' colour plans of the picture, in a fixed order
+        // (perceptual | colorimetric); the one the preview's job used is "chosen".
+        self.intentPlans = ko.pureComputed(function () {
+            var r = self.result();
+            var plans = (r && r.intents) || [];
+            if (!plans.length) return [];
+            var chosen = plans[0].intent;
+            var ordered = _.sortBy(plans, function (p) {
+                var i = _.pluck(self.intents, "id").indexOf(p.intent);
+                return i < 0 ? self.intents.length : i;
+            });
+            return _.map(ordered, function (p) {
+                return {
+                    intent: p.intent,
+                    name: self.intentName(p.intent),
+                    png: p.plan_png,
+                    chosen: p.intent === chosen,
+                    figures: _.sprintf(
+                        gettext("Mean ΔE00 %(delta)s · lightness r %(r)s · %(mixes)s mixes"),
+                        {
+                            delta: UI.formatNumber(p.mean_delta_e00, 1),
+                            r: UI.formatNumber(p.lightness_r, 2),
+                            mixes: UI.formatNumber(p.mixes)
+                        }
+                    )
+                };
+            });
+        });
+        /** Preview (and then slice) with the intent of a compared plan. */
+        self.useIntent = function (plan) {
+            if (!plan || plan.chosen || self.running()) return;
+            self.intent(plan.intent);
+            self.preview();
+        };
         // The predicted print: the simulator's reading of this job's own G-code
         // (mixing-chamber lag included), or its ΔE00 against the image as a heat map.
         self.predictedView = ko.observable("print");
