@@ -11,6 +11,7 @@ import pytest
 from PIL import Image
 
 from harness.card_photos import PAPER_HEX, TILT, render_photo, true_colours
+from harness.gcode import read_gcode
 from octoprint_impression.cli import main
 from octoprint_impression.core import color
 from octoprint_impression.core.calibration.swatches import card_layout
@@ -53,6 +54,21 @@ def test_each_calibration_print(tmp_path, capsys, args, expect):
     assert capsys.readouterr().out.startswith(f"{out}: ")
 
 
+def test_a_gamut_card_beyond_marlins_virtual_tools_prints_in_place(tmp_path, capsys):
+    """The default marlin-inplace redefines T0 for each mix, so a card of more mixes
+    than Marlin has virtual tools (66 at step 0.1, Marlin has 16) is printable, and
+    every one of its mixes reaches the G-code as a redefinition of T0, no other tool."""
+    out = tmp_path / "gamut.gcode"
+    assert main(["calibrate", "swatches", "--gamut", "0.1", "-o", str(out)]) == 0
+    text = out.read_text()
+    assert sum(line.startswith(";SWATCH:") for line in text.splitlines()) == 66
+    selections = {sel for _, sel in read_gcode(text).mix_commands()}
+    assert len(selections) == 66 and all(s.startswith("M164 S0 ") for s in selections)
+    tools = {ln.split(";")[0].strip() for ln in text.splitlines() if ln.startswith("T")}
+    assert tools <= {"T0"}
+    assert capsys.readouterr().out.startswith(f"{out}: gamut")
+
+
 def test_settings_and_overrides_reach_the_print(tmp_path):
     settings = tmp_path / "printer.json"
     settings.write_text(json.dumps({"machine": {"dialect": "kalico"}}))
@@ -72,7 +88,11 @@ def test_settings_and_overrides_reach_the_print(tmp_path):
         (["switch", "--mixes", "C"], "--mixes: give two mix names"),
         (["swatches", "--set", "machine.bed_width_mm=20"], "does not fit"),
         (["swatches", "--settings", "{missing}"], "cannot read settings file"),
-        (["swatches", "--gamut", "0.1"], "virtual tools"),
+        # marlin-vtools keeps one virtual tool per mix: 66 gamut mixes exceed Marlin's 16.
+        (
+            ["swatches", "--gamut", "0.1", "--set", "machine.dialect=marlin-vtools"],
+            "virtual tools",
+        ),
         (["swatches", "--set", "image.k=99"], "image.k: must be at most 16"),
     ],
 )
