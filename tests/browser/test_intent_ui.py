@@ -14,8 +14,8 @@ from typing import Any
 
 import pytest
 
-from harness.browser import open_tab
-from harness.ui_helpers import docs_screenshot
+from harness.browser import open_tab, wait_for_ui
+from harness.ui_helpers import docs_screenshot, save_plugin_settings
 
 PREVIEW_TIMEOUT_MS = 120_000
 SLICE_TIMEOUT_MS = 120_000
@@ -168,3 +168,53 @@ def test_intent_figures_in_german(page_de: Any, octoprint_server: Any, photo: st
         )
         assert m, text
         assert "," in m[2] or m[2] in ("1", "0", "-1")
+
+
+def test_spool_suggestion_numbers_in_german(
+    page: Any, octoprint_server: Any, restore_settings: dict[str, Any], tmp_path: Path
+) -> None:
+    # OctoPrint's UI in German (?l10n=de) in an English browser (en-US locale): the numbers
+    # must follow the UI's language, as OctoPrint's own view models do, not the browser's.
+    import colorsys
+
+    import numpy as np
+    from PIL import Image
+
+    # 20 spools round the hue circle: C(20, 3) = 1140 sets, a number German groups ("1.140")
+    spools = []
+    for i in range(20):
+        r, g, b = colorsys.hsv_to_rgb(i / 20, 0.85, 0.35 + 0.6 * (i % 2))
+        spools.append(
+            {
+                "name": f"S{i:02d}",
+                "color": f"#{round(r * 255):02x}{round(g * 255):02x}{round(b * 255):02x}",
+            }
+        )
+    picture = np.zeros((30, 90, 3), np.uint8)
+    for j, spool in enumerate(spools[:3]):
+        h = spool["color"]
+        picture[:, j * 30 : (j + 1) * 30] = [int(h[k : k + 2], 16) for k in (1, 3, 5)]
+    path = tmp_path / "three.png"
+    Image.fromarray(picture).save(path)
+    response = save_plugin_settings(octoprint_server, {"spools": spools})
+    assert response.status_code == 200, response.text
+    name = f"de-spools-{uuid.uuid4().hex[:8]}.png"
+    octoprint_server.upload(path, name=name)
+    try:
+        page_de = page
+        page_de.goto(octoprint_server.base_url + "/?l10n=de")
+        wait_for_ui(page_de, octoprint_server)
+        assert page_de.evaluate("() => window.LOCALE") == "de"
+        assert page_de.evaluate("() => (1140).toLocaleString()") == "1,140"  # the browser's
+        open_tab(page_de, "tab_plugin_impression")
+        page_de.select_option("#impression_image_select", name)
+        page_de.select_option("#impression_suggest_inlets", "3")
+        page_de.click("#impression_spools_tab .impression-suggest-button")
+        rows = page_de.locator("#impression_spools_tab .impression-suggestion")
+        rows.first.wait_for(timeout=120_000)
+        summary = page_de.locator(".impression-suggest-summary").inner_text()
+        assert "1.140" in summary, summary  # OctoPrint's UI language, not the browser's
+        delta_e = rows.first.locator(".impression-suggestion-de").inner_text()
+        assert re.fullmatch(r"\d+(,\d)?", delta_e), delta_e
+    finally:
+        octoprint_server.delete_file(name)
