@@ -10,6 +10,7 @@ each mixing stepper's steps equal to the per-inlet figure of OctoPrint's analysi
 from __future__ import annotations
 
 import re
+import uuid
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -117,15 +118,21 @@ def analysis_of(server: OctoPrintServer, path: str) -> dict[str, Any]:
 
 
 def push_back_pending_retraction(
-    server: OctoPrintServer, gcode: str, analysis: dict[str, Any]
+    server: OctoPrintServer, bridge: PtyBridge, gcode: str, analysis: dict[str, Any]
 ) -> None:
-    """Feed the retraction the job leaves pending (the per-inlet figures count it as used)."""
+    """Feed the retraction the job leaves pending (the per-inlet figures count it as used).
+
+    Waits until Marlin has done it: ``M400`` then an echo of a text new to this call.
+    """
     used_mm = sum(i["length"] for i in analysis["impression"]["inlets"])
     pending = used_mm - net_e_mm(gcode.splitlines())
+    token = f"pushed-{uuid.uuid4().hex[:8]}"
+    commands = ["M400", f"M118 E1 {token}"]
     if pending > 0:
-        commands = ["M302 P1", f"G1 E{pending:.5f} F300", "M302 P0", "M400", "M118 E1 pushed"]
-        r = server.api("POST", "/api/printer/command", json={"commands": commands})
-        assert r.status_code == 204, r.text
+        commands = ["M302 P1", f"G1 E{pending:.5f} F300", "M302 P0", *commands]
+    r = server.api("POST", "/api/printer/command", json={"commands": commands})
+    assert r.status_code == 204, r.text
+    wait_marlin_echo(bridge, token)
 
 
 def assert_steppers_match_analysis(
@@ -162,8 +169,7 @@ def test_a_default_job_on_the_default_profile_delivers_every_mix(
     gcode = server.download("fw/astronaut.gcode").decode()
     assert ";dialect: marlin-inplace" in gcode
     analysis = analysis_of(server, "fw/astronaut.gcode")
-    push_back_pending_retraction(server, gcode, analysis)
-    wait_marlin_echo(bridge, "pushed")
+    push_back_pending_retraction(server, bridge, gcode, analysis)
 
     wanted = [c for c in _commands(gcode) if MIX_LINE.match(c)]
     assert len([c for c in wanted if c.startswith("M164")]) >= 3
@@ -238,8 +244,7 @@ def test_a_virtual_tool_job_on_a_one_extruder_profile_is_paused_then_fixed(
 
         wait_printed(server, "fw/vtools.gcode")
         analysis = analysis_of(server, "fw/vtools.gcode")
-        push_back_pending_retraction(server, gcode, analysis)
-        wait_marlin_echo(bridge, "pushed")
+        push_back_pending_retraction(server, bridge, gcode, analysis)
         log = serial_log(server)[log_start:]
         assert not _SUPPRESSED.search(log), _SUPPRESSED.search(log)
         wanted = [c for c in _commands(gcode) if MIX_LINE.match(c)]
