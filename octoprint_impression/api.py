@@ -9,7 +9,9 @@ anonymous callers because ``is_api_protected`` is True):
 ``GET ?slicing=<gcode path>``       SLICE: the last slicing event for a target
 ``GET ?delivery[&file=][&profile=]`` PREVIEW: would OctoPrint send every mix command
 ``POST colors``                     PREVIEW: predicted/measured mix colours
-``POST preview``                    PREVIEW: start (or fetch cached) preview
+``POST preview``                    PREVIEW: start (or fetch cached) preview; with
+                                    ``compare_intents: true`` also the other rendering
+                                    intent's colour plan (result ``intents``)
 ``POST cancel_preview``             PREVIEW
 ``POST cancel_slice``               SLICE: cancel slicing into a G-code path
 ``POST suggest``                    PREVIEW: start "which spools to load?" for an image
