@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from harness import OctoPrintServer
+from harness.gcode import read_gcode
 from harness.server_helpers import (
     job_dirs,
     photograph,
@@ -36,6 +37,15 @@ def _all_files(server: OctoPrintServer) -> dict[str, dict]:
 
     walk(r.json()["files"])
     return out
+
+
+def _mixes_received(serial_log: Path) -> set[str]:
+    """The mix selections OctoPrint sent, read from its serial log (line numbers and
+    checksums off) by the same reader as the file's."""
+    text = serial_log.read_text() if serial_log.exists() else ""
+    complete = text[: text.rfind("\n") + 1]  # not a line OctoPrint is still writing
+    sent = re.findall(r"Send: (?:N\d+ )?([^*\n]*)", complete)
+    return {sel for _, sel in read_gcode("\n".join(s.strip() for s in sent)).mix_commands()}
 
 
 def test_slice_a_photograph_and_print_it(
@@ -102,6 +112,17 @@ def test_slice_a_photograph_and_print_it(
         assert not re.search(r"Send: (?:N\d+ )?T[1-9]", sent)
         assert re.search(r"Send: (?:N\d+ )?T0\b", sent)
         assert "Recv: ok" in sent
+        # Every mix the file selects in its first layer reaches the printer, in the
+        # dialect's form, factors and all (the first layer takes some 30 s to send).
+        layer1 = text.splitlines().index(";LAYER:1")
+        wanted = {sel for n, sel in read_gcode(text).mix_commands() if n < layer1}
+        assert len(wanted) >= 3, wanted
+        received = server.wait_for(
+            lambda: wanted <= (got := _mixes_received(serial_log)) and got,
+            timeout=120,
+            interval=2.0,
+        )
+        assert received, (wanted, _mixes_received(serial_log))
     finally:
         server.api("POST", "/api/job", json={"command": "cancel"})
         server.api("POST", "/api/settings", json={"serial": {"log": False}})
