@@ -84,7 +84,7 @@ from common import (
 
 from octoprint_impression.core import color
 from octoprint_impression.core import colorplan as colorplan_module
-from octoprint_impression.core.colorplan import make_color_plan
+from octoprint_impression.core.colorplan.planner import make_color_plan
 from octoprint_impression.core.config import Settings, settings_from_dict
 from octoprint_impression.core.image import segment
 from octoprint_impression.core.image.grid import grid_spec, resample
@@ -503,7 +503,7 @@ SUGGEST_PHOTOS = ["chelsea.png", "astronaut.png", "coffee.png"]
 
 def bench_suggest(repeat: int, quick: bool) -> None:
     """The spool suggestion: 40 spools, 3 inlets, against one SLIC pass on the same grid."""
-    from octoprint_impression.core.colorplan import prepare_picture
+    from octoprint_impression.core.colorplan.planner import prepare_picture
     from octoprint_impression.core.config import Spool
     from octoprint_impression.core.suggest import suggest_spools
 

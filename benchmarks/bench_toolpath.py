@@ -57,13 +57,13 @@ from skimage.segmentation import slic
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 
-from octoprint_impression.core.colorplan import make_color_plan  # noqa: E402
+from octoprint_impression.core.colorplan.planner import make_color_plan  # noqa: E402
 from octoprint_impression.core.config import Settings, settings_from_dict  # noqa: E402
 from octoprint_impression.core.gcode.writer import write_gcode  # noqa: E402
 from octoprint_impression.core.image.io import LoadedImage  # noqa: E402
 from octoprint_impression.core.palette import palette_colors  # noqa: E402
 from octoprint_impression.core.simulate.reader import read_gcode  # noqa: E402
-from octoprint_impression.core.toolpath.plan import plan_toolpath  # noqa: E402
+from octoprint_impression.core.toolpath.planner import plan_toolpath  # noqa: E402
 
 #: (label, skimage.data file, palette mode; None: the default)
 PHOTOS = (

@@ -115,7 +115,7 @@ def child(case: dict[str, Any]) -> dict[str, Any]:
     from octoprint_impression.core.config import settings_from_dict
     from octoprint_impression.core.image.io import load_image
     from octoprint_impression.core.pipeline import convert
-    from octoprint_impression.core.toolpath.plan import plan_toolpath
+    from octoprint_impression.core.toolpath.planner import plan_toolpath
 
     settings = settings_from_dict(case["settings"])
     tmp = tempfile.mkdtemp(prefix="impression-bench-")

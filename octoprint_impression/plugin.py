@@ -18,7 +18,7 @@ from .calibration_api import PHOTO_MAX_BYTES, CalibrationApi
 from .core.config import settings_to_dict
 from .core.errors import ConfigError
 from .delivery import DeliveryGuard
-from .previews import PreviewJob, PreviewManager
+from .preview_jobs import PreviewJob, PreviewManager
 from .slicer import EXTENSION_TREE, ImpressionSlicer, slicer_properties
 from .suggestions import SuggestionManager
 from .worker import WarmWorker, WorkerJob

@@ -106,7 +106,7 @@ def test_core_module_imports_nothing_from_octoprint_or_the_shell(path: Path) -> 
         ("from . import model", False),
         ("from ..errors import ConfigError", False),
         ("from ..plan import ColorPlan", False),
-        ("from octoprint_impression.core.plan import ColorPlan", False),
+        ("from octoprint_impression.core.colorplan.model import ColorPlan", False),
         ("import numpy as np", False),
     ],
 )

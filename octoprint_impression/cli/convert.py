@@ -19,7 +19,7 @@ import json
 import os
 import sys
 
-from ..core.colorplan import plan_to_png
+from ..core.colorplan.planner import plan_to_png
 from ..core.fileio import atomic_output
 from ..core.pipeline import convert
 from ..core.progress import Progress

@@ -15,7 +15,7 @@ import json
 import os
 import sys
 
-from ..core.colorplan import make_color_plan, plan_to_png
+from ..core.colorplan.planner import make_color_plan, plan_to_png
 from ..core.fileio import atomic_output
 from ..core.progress import Progress
 from . import (

@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .colorplan import PreparedPicture, make_color_plan
+from .colorplan.model import ColorPlan
+from .colorplan.planner import PreparedPicture, make_color_plan
 from .config import INTENTS, Settings
-from .plan import ColorPlan
 from .progress import Progress
 
 __all__ = ["LIGHTNESS_BLUR_MM", "IntentPlan", "lightness_correlation", "other_intent", "plan_other"]

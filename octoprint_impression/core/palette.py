@@ -19,8 +19,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from . import color, mixing
+from .colorplan.model import PlanMix
 from .config import Mix, PaletteParams, parse_color
-from .plan import PlanMix
 
 __all__ = ["R_MIN", "gamut_mixes", "mix_lab", "palette_colors", "plan_mixes", "predict_lab"]
 

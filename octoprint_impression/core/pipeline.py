@@ -20,7 +20,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
-from .colorplan import load_for_settings, make_color_plan, prepare_picture
+from .colorplan.model import ColorPlan
+from .colorplan.planner import load_for_settings, make_color_plan, prepare_picture
 from .config import Settings
 from .fileio import atomic_output
 from .gcode.estimate import GcodeStats
@@ -29,11 +30,10 @@ from .gcode.writer import check_settings, write_gcode
 from .image.io import LoadedImage
 from .intent_compare import IntentPlan, intent_plan, plan_other
 from .jsonsafe import json_safe
-from .plan import ColorPlan
 from .progress import Progress
 from .simulate.evaluate import Evaluation, evaluate
 from .toolpath.model import Toolpath
-from .toolpath.plan import plan_toolpath
+from .toolpath.planner import plan_toolpath
 
 __all__ = ["STAGES", "ConvertResult", "PreviewResult", "convert", "preview"]
 

@@ -39,8 +39,8 @@ def preview_payload(result: Any) -> dict[str, Any]:
         intents, ``intents``: the chosen intent's plan and the other's, each
         ``{"intent", "plan_png", "mean_delta_e00", "lightness_r", "mixes"}``.
     """
-    from .colorplan import plan_to_png
-    from .preview import toolpath_to_preview
+    from .colorplan.planner import plan_to_png
+    from .toolpath_json import toolpath_to_preview
 
     payload = {
         "plan_png": data_url(plan_to_png(result.plan)),

@@ -40,7 +40,8 @@ from typing import Any
 import numpy as np
 
 from . import color
-from .colorplan import (
+from .colorplan.model import NO_PAINT
+from .colorplan.planner import (
     PreparedPicture,
     _mean_delta_e,
     assign_superpixels,
@@ -60,7 +61,6 @@ from .errors import ConfigError
 from .image.io import LoadedImage
 from .image.mapping import bin_samples, choose_mixes
 from .palette import _predict_lab_many, gamut_mixes, plan_mixes
-from .plan import NO_PAINT
 from .progress import Progress
 
 __all__ = [

@@ -12,12 +12,12 @@ from skimage.measure import label
 from skimage.transform import resize
 
 from octoprint_impression.core import color
-from octoprint_impression.core.colorplan import make_color_plan, plan_to_png
+from octoprint_impression.core.colorplan.model import NO_PAINT
+from octoprint_impression.core.colorplan.planner import make_color_plan, plan_to_png
 from octoprint_impression.core.config import Inlet, Mix, PaletteParams, settings_from_dict
 from octoprint_impression.core.errors import Cancelled, ConfigError, NothingToPrint, PlacementError
 from octoprint_impression.core.image.io import LoadedImage
 from octoprint_impression.core.palette import gamut_mixes, palette_colors, predict_lab
-from octoprint_impression.core.plan import NO_PAINT
 from octoprint_impression.core.progress import Progress
 
 SQ = 20  # pixels per square; one pixel per cell at width 60 px × 0.2 mm = 12 mm

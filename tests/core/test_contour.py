@@ -7,10 +7,10 @@ import pytest
 from scipy.spatial import cKDTree
 
 from harness.plans import CM_MEASURED, PITCH, C, M, plan_from_cells
+from octoprint_impression.core.colorplan.model import NO_PAINT, ColorPlan
 from octoprint_impression.core.config import Settings, settings_from_dict
-from octoprint_impression.core.plan import NO_PAINT, ColorPlan
 from octoprint_impression.core.toolpath.contour import ring_depth
-from octoprint_impression.core.toolpath.plan import plan_toolpath
+from octoprint_impression.core.toolpath.planner import plan_toolpath
 
 
 def _plan(cells: np.ndarray, order: tuple[int, ...] | None = None) -> ColorPlan:

@@ -13,6 +13,7 @@ import re
 import pytest
 
 from harness.toolpaths import sample_toolpath
+from octoprint_impression.core.colorplan.model import PlanMix
 from octoprint_impression.core.config import DIALECTS, Mix, Settings, settings_from_dict
 from octoprint_impression.core.errors import ConfigError
 from octoprint_impression.core.gcode.delivery import (
@@ -24,7 +25,6 @@ from octoprint_impression.core.gcode.delivery import (
 )
 from octoprint_impression.core.gcode.dialects import get_dialect
 from octoprint_impression.core.gcode.writer import write_gcode
-from octoprint_impression.core.plan import PlanMix
 
 
 def _settings(dialect: str, **machine) -> Settings:

@@ -8,10 +8,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from octoprint_impression.core.colorplan.model import PlanMix
 from octoprint_impression.core.config import Inlet, Mix, PaletteParams, Settings, settings_from_dict
 from octoprint_impression.core.errors import ConfigError
 from octoprint_impression.core.gcode.dialects import get_dialect, normalised_ratios
-from octoprint_impression.core.plan import PlanMix
 
 
 def _mixes(*ratios):

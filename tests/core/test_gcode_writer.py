@@ -15,7 +15,7 @@ import io
 import math
 import os
 from dataclasses import replace
-from pathlib import Path as FsPath
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -28,9 +28,14 @@ from octoprint_impression.core.config import Settings, settings_from_dict
 from octoprint_impression.core.errors import Cancelled, ConfigError, PlacementError
 from octoprint_impression.core.gcode.writer import SHORT_HOP_MM, write_gcode
 from octoprint_impression.core.progress import Progress
-from octoprint_impression.core.toolpath.model import MAX_WIPE_SHARE, Path, Section, Toolpath
+from octoprint_impression.core.toolpath.model import (
+    MAX_WIPE_SHARE,
+    ExtrusionPath,
+    Section,
+    Toolpath,
+)
 
-GOLDEN = FsPath(__file__).parent / "golden"
+GOLDEN = Path(__file__).parent / "golden"
 PITCH = 0.2
 E_PER_MM_03 = 0.4 * 0.3 / (math.pi * 0.875**2)  # first layer, 0.4 mm line, 1.75 mm filament
 
@@ -168,7 +173,7 @@ def test_a_short_path_wipes_over_at_most_its_set_share(steps):
         assert abs(m.e) / (m.xy_length / (m.feed_mm_min / 60)) <= 35.0 + 1e-6
 
 
-def _steps_path(steps: int) -> Path:
+def _steps_path(steps: int) -> ExtrusionPath:
     """A path of ``steps`` cell steps inside the 10 x 6 mm painting (a zig-zag of 40-step rows)."""
     pts, y, x, left = [(1.0, 1.0)], 1.0, 1.0, steps
     going = 1
@@ -499,7 +504,7 @@ def random_paths(draw):
             last_dir = (dx, dy)
         if len(pts) >= 2:
             xy = (np.array(pts, float) + 0.5) * PITCH
-            paths.append(Path(xy, np.array(idx)))
+            paths.append(ExtrusionPath(xy, np.array(idx)))
     return tuple(paths) or (straight(1, 1, 2, 1),)
 
 

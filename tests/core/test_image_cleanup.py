@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from skimage.measure import label
 
+from octoprint_impression.core.colorplan.model import NO_PAINT
 from octoprint_impression.core.image.cleanup import merge_small_regions, remove_strands, thin_cells
-from octoprint_impression.core.plan import NO_PAINT
 
 
 def _regions(cells: np.ndarray):

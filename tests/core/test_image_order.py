@@ -8,7 +8,12 @@ import numpy as np
 import pytest
 
 from octoprint_impression.core.color import delta_e00
-from octoprint_impression.core.image.order import _held_karp, _heuristic, color_order, path_cost
+from octoprint_impression.core.image.color_order import (
+    _held_karp,
+    _heuristic,
+    color_order,
+    path_cost,
+)
 
 
 def _random_labs(n: int, seed: int) -> np.ndarray:

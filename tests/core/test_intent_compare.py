@@ -16,7 +16,7 @@ import pytest
 import skimage.data
 from PIL import Image
 
-from octoprint_impression.core.colorplan import make_color_plan, prepare_picture
+from octoprint_impression.core.colorplan.planner import make_color_plan, prepare_picture
 from octoprint_impression.core.config import settings_from_dict
 from octoprint_impression.core.intent_compare import lightness_correlation, other_intent
 from octoprint_impression.core.pipeline import preview

@@ -9,10 +9,10 @@ import pytest
 from scipy import ndimage
 
 from harness.plans import CM_MEASURED, C, M, plan_from_cells
+from octoprint_impression.core.colorplan.model import ColorPlan
 from octoprint_impression.core.config import settings_from_dict
-from octoprint_impression.core.plan import ColorPlan
-from octoprint_impression.core.preview import PREVIEW_VERSION, toolpath_to_preview
-from octoprint_impression.core.toolpath.plan import plan_toolpath
+from octoprint_impression.core.toolpath.planner import plan_toolpath
+from octoprint_impression.core.toolpath_json import PREVIEW_VERSION, toolpath_to_preview
 
 
 def _plan(shape=(120, 150), seed=5, k=3) -> ColorPlan:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from octoprint_impression.core import color
-from octoprint_impression.core.colorplan import auto_candidates, make_color_plan
+from octoprint_impression.core.colorplan.planner import auto_candidates, make_color_plan
 from octoprint_impression.core.config import Spool, settings_from_dict
 from octoprint_impression.core.errors import ConfigError
 from octoprint_impression.core.image.io import LoadedImage

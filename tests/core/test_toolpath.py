@@ -7,11 +7,11 @@ import pytest
 from scipy import ndimage
 
 from harness.plans import CM, PITCH, C, M, Y, plan_from_cells
+from octoprint_impression.core.colorplan.model import NO_PAINT, ColorPlan
 from octoprint_impression.core.config import settings_from_dict
 from octoprint_impression.core.errors import Cancelled, NothingToPrint
-from octoprint_impression.core.plan import NO_PAINT, ColorPlan
 from octoprint_impression.core.progress import Progress
-from octoprint_impression.core.toolpath.plan import plan_toolpath
+from octoprint_impression.core.toolpath.planner import plan_toolpath
 
 STRATEGIES = ("contour", "walk")
 
@@ -104,7 +104,7 @@ def test_point_index_is_consistent_with_cell_steps(strategy):
 
 
 def test_walk_order_cuts_travel_against_plain_order():
-    from octoprint_impression.core.toolpath.order import order_items, travel_length
+    from octoprint_impression.core.toolpath.path_order import order_items, travel_length
     from octoprint_impression.core.toolpath.walk import walk_items
 
     cells = _blobs()
@@ -119,7 +119,7 @@ def test_walk_order_cuts_travel_against_plain_order():
 
 def test_contour_order_travels_less_than_region_by_region_in_raster_order():
     from octoprint_impression.core.toolpath import contour
-    from octoprint_impression.core.toolpath.order import order_items, travel_length
+    from octoprint_impression.core.toolpath.path_order import order_items, travel_length
 
     cells = _blobs()
     ordered = plain = 0.0
@@ -218,14 +218,14 @@ def test_progress_is_reported_and_cancel_stops():
 
 
 def _gp(a, b):
-    from octoprint_impression.core.toolpath.order import GridPath
+    from octoprint_impression.core.toolpath.path_order import GridPath
 
     v = np.array([a, b], float)
     return GridPath(v, np.array([0, 1]), False, v.astype(int))
 
 
 def test_constrained_or_opt_moves_paths_only_where_precedence_allows():
-    from octoprint_impression.core.toolpath.order import or_opt_constrained, travel_length
+    from octoprint_impression.core.toolpath.path_order import or_opt_constrained, travel_length
 
     # Four short paths along a line, the third printed first: a detour.
     paths = [

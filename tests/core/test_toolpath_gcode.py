@@ -17,13 +17,13 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from octoprint_impression.core.calibration.job import bed_transform
+from octoprint_impression.core.colorplan.model import NO_PAINT, ColorPlan, PlanMix
 from octoprint_impression.core.config import Mix, settings_from_dict
 from octoprint_impression.core.gcode.writer import write_gcode
-from octoprint_impression.core.plan import NO_PAINT, ColorPlan, PlanMix
-from octoprint_impression.core.preview import toolpath_to_preview
 from octoprint_impression.core.simulate.reader import Moves, read_gcode
 from octoprint_impression.core.toolpath.model import MAX_WIPE_SHARE
-from octoprint_impression.core.toolpath.plan import plan_toolpath
+from octoprint_impression.core.toolpath.planner import plan_toolpath
+from octoprint_impression.core.toolpath_json import toolpath_to_preview
 
 PITCH = 0.2
 STRATEGIES = ("contour", "walk")

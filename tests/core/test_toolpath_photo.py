@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import skimage
 
-from octoprint_impression.core.colorplan import make_color_plan
+from octoprint_impression.core.colorplan.planner import make_color_plan
 from octoprint_impression.core.config import settings_from_dict
 from octoprint_impression.core.image.io import LoadedImage
-from octoprint_impression.core.toolpath.plan import plan_toolpath
+from octoprint_impression.core.toolpath.planner import plan_toolpath
 
 
 @pytest.fixture(scope="module")

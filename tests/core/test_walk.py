@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from harness.plans import PITCH, C, M, plan_from_cells
+from octoprint_impression.core.colorplan.model import NO_PAINT, ColorPlan
 from octoprint_impression.core.config import settings_from_dict
-from octoprint_impression.core.plan import NO_PAINT, ColorPlan
-from octoprint_impression.core.toolpath.plan import plan_toolpath
+from octoprint_impression.core.toolpath.planner import plan_toolpath
 from octoprint_impression.core.toolpath.walk import DIRECTIONS, _turn, walk_region
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from harness.server_helpers import photograph
 from octoprint_impression.core.config import settings_from_dict, settings_to_dict
-from octoprint_impression.previews import PREVIEW_TIME_LIMIT_S, PreviewManager
+from octoprint_impression.preview_jobs import PREVIEW_TIME_LIMIT_S, PreviewManager
 
 
 def test_a_preview_over_the_time_limit_fails_and_stops_its_worker(tmp_path: Path) -> None:

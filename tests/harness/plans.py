@@ -1,6 +1,6 @@
 """Colour plans made by hand for the toolpath tests: a grid of mix indices and its mixes.
 
-:func:`plan_from_cells` builds the :class:`~octoprint_impression.core.plan.ColorPlan`
+:func:`plan_from_cells` builds the :class:`~octoprint_impression.core.colorplan.model.ColorPlan`
 that the colour-plan stage would hand on, with cells of :data:`PITCH` mm; the mixes
 below carry plausible CIELAB colours (the toolpath stage does not read them).
 """
@@ -11,8 +11,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from octoprint_impression.core.colorplan.model import ColorPlan, PlanMix
 from octoprint_impression.core.config import Mix
-from octoprint_impression.core.plan import ColorPlan, PlanMix
 
 __all__ = ["C", "CM", "CM_MEASURED", "M", "PITCH", "Y", "plan_from_cells"]
 

@@ -12,9 +12,9 @@ from dataclasses import replace
 
 import numpy as np
 
+from octoprint_impression.core.colorplan.model import PlanMix
 from octoprint_impression.core.config import Mix
-from octoprint_impression.core.plan import PlanMix
-from octoprint_impression.core.toolpath.model import Layer, Path, Section, Toolpath
+from octoprint_impression.core.toolpath.model import ExtrusionPath, Layer, Section, Toolpath
 
 __all__ = ["CM", "PITCH", "C", "Y", "polyline", "sample_toolpath", "straight", "toolpath"]
 
@@ -22,17 +22,17 @@ __all__ = ["CM", "PITCH", "C", "Y", "polyline", "sample_toolpath", "straight", "
 PITCH = 0.2
 
 
-def straight(x0, y0, x1, y1) -> Path:
+def straight(x0, y0, x1, y1) -> ExtrusionPath:
     """A straight path of cell steps (one merged segment)."""
     steps = int(round(max(abs(x1 - x0), abs(y1 - y0)) / PITCH))
-    return Path(np.array([[x0, y0], [x1, y1]], float), np.array([0, steps]))
+    return ExtrusionPath(np.array([[x0, y0], [x1, y1]], float), np.array([0, steps]))
 
 
-def polyline(*points) -> Path:
+def polyline(*points) -> ExtrusionPath:
     """A path through axis-aligned corners, indexed by cell steps."""
     pts = np.array(points, float)
     steps = np.rint(np.abs(np.diff(pts, axis=0)).max(axis=1) / PITCH).astype(int)
-    return Path(pts, np.concatenate([[0], np.cumsum(steps)]))
+    return ExtrusionPath(pts, np.concatenate([[0], np.cumsum(steps)]))
 
 
 C = PlanMix(Mix("C", (1.0, 0.0, 0.0)), (60.0, -30.0, -40.0), "#00a0e0")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from octoprint_impression.previews import PreviewCache, cache_key
+from octoprint_impression.preview_jobs import PreviewCache, cache_key
 
 
 def test_key_changes_with_the_file_and_the_settings(tmp_path: Path) -> None:

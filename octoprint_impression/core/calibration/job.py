@@ -5,8 +5,8 @@ The G-code is written by the painting writer
 rules a painting does (early retraction, switch-ahead, placement checks).
 The ladders need one thing more: another setting per row.  They state it as
 data on the toolpath, which the writer reads for paintings too:
-:attr:`~..toolpath.model.Path.retract_points` and
-:attr:`~..toolpath.model.Path.retract_mm` on the paths of a retraction-ladder
+:attr:`~..toolpath.model.ExtrusionPath.retract_points` and
+:attr:`~..toolpath.model.ExtrusionPath.retract_mm` on the paths of a retraction-ladder
 row, :attr:`~..toolpath.model.Section.switch_points` on the sections of a
 switch-ahead-ladder row.
 """

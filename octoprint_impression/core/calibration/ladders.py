@@ -34,12 +34,12 @@ from typing import Any
 
 import numpy as np
 
+from ..colorplan.model import ColorPlan, PlanMix
 from ..config import Mix, Settings
 from ..errors import ConfigError
 from ..palette import plan_mixes
-from ..plan import ColorPlan, PlanMix
-from ..toolpath.model import Layer, Path, Section, Toolpath
-from ..toolpath.plan import plan_toolpath
+from ..toolpath.model import ExtrusionPath, Layer, Section, Toolpath
+from ..toolpath.planner import plan_toolpath
 from .job import CalibrationJob, bed_box, bed_transform
 from .swatches import CALIBRATION_LAYERS, _calibration_settings
 
@@ -75,7 +75,7 @@ def transition_volume_mm3(points: int, settings: Settings, point_pitch_mm: float
 
 
 @lru_cache(maxsize=16)
-def _square_paths(side_cells: int, pitch: float) -> tuple[Path, ...]:
+def _square_paths(side_cells: int, pitch: float) -> tuple[ExtrusionPath, ...]:
     """The painting planner's concentric rings of one square, origin at its corner."""
     cells = np.zeros((side_cells, side_cells), np.int16)
     dummy = PlanMix(Mix("square", (1.0,)), (50.0, 0.0, 0.0), "#777777")
@@ -90,19 +90,21 @@ def _square_paths(side_cells: int, pitch: float) -> tuple[Path, ...]:
     return tp.layers[0].sections[0].paths
 
 
-def _moved(paths: Sequence[Path], dx: float, dy: float) -> tuple[Path, ...]:
+def _moved(paths: Sequence[ExtrusionPath], dx: float, dy: float) -> tuple[ExtrusionPath, ...]:
     # replace keeps what the planner said about each path (hops, flow)
     return tuple(dataclasses.replace(p, points=p.points + (dx, dy)) for p in paths)
 
 
-def _ticks(n: int, x0: float, y0: float, height: float, pitch: float) -> tuple[Path, ...]:
+def _ticks(n: int, x0: float, y0: float, height: float, pitch: float) -> tuple[ExtrusionPath, ...]:
     """``n`` vertical ticks from ``x0``; every fifth is ``height`` long, the others shorter."""
     out = []
     for k in range(n):
         h = height if (k + 1) % 5 == 0 else height * TICK_SHORT
         steps = max(2, int(round(h / pitch)))
         x = x0 + k * TICK_PITCH_MM
-        out.append(Path(np.array([[x, y0], [x, y0 + steps * pitch]]), np.array([0, steps])))
+        out.append(
+            ExtrusionPath(np.array([[x, y0], [x, y0 + steps * pitch]]), np.array([0, steps]))
+        )
     return tuple(out)
 
 
@@ -211,7 +213,7 @@ def retraction_ladder(
     width = x_sq + squares * side_mm + (squares - 1) * spacing_mm
     height = n * side_mm + (n - 1) * ROW_GAP_MM
 
-    paths: list[Path] = []
+    paths: list[ExtrusionPath] = []
     boxes = []
     for r, (p, length) in enumerate(rows):
         y0 = height - side_mm - r * (side_mm + ROW_GAP_MM)

@@ -23,13 +23,13 @@ from typing import Any
 import numpy as np
 
 from .. import color
+from ..colorplan.model import NO_PAINT, ColorPlan
 from ..config import Mix, Settings
 from ..errors import ConfigError
 from ..gcode.dialects import get_dialect
-from ..image.order import color_order
+from ..image.color_order import color_order
 from ..palette import gamut_mixes, plan_mixes, predict_lab
-from ..plan import NO_PAINT, ColorPlan
-from ..toolpath.plan import plan_toolpath
+from ..toolpath.planner import plan_toolpath
 from .job import CalibrationJob, bed_box, bed_transform
 
 __all__ = ["CardLayout", "SwatchSquare", "card_layout", "gamut_card", "swatch_card"]

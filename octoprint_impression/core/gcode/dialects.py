@@ -45,9 +45,9 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+from ..colorplan.model import PlanMix
 from ..config import DIALECTS, Settings
 from ..errors import ConfigError
-from ..plan import PlanMix
 from .delivery import RRF_MIXING_TOOL, dialect_tools
 from .format import format_number
 

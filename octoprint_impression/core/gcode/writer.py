@@ -23,9 +23,9 @@
    exactly what was pulled) at the start of the next path.  Every travel is
    retracted (the paper: "each no extrusion movement") except a hop of at
    most :data:`SHORT_HOP_MM` to the next path of the same section that the
-   planner found to stay over the mix's own area (``Path.hop_after``); that
+   planner found to stay over the mix's own area (``ExtrusionPath.hop_after``); that
    path is extruded to its end.  A path or section may carry its own
-   retraction or switch-ahead (``Path.retract_points``/``retract_mm``,
+   retraction or switch-ahead (``ExtrusionPath.retract_points``/``retract_mm``,
    ``Section.switch_points``: the calibration ladders).
 
    *Switch-ahead.*  The next section's mix is commanded
@@ -38,10 +38,10 @@
    Points are counted backwards over the extruded parts of the section's
    paths (wipes and hops do not count); a section that extrudes fewer gets
    the command at its start, counted in ``GcodeStats.switches_short``.
-   ``Path.flow`` scales the extrusion of single segments (the walker's
+   ``ExtrusionPath.flow`` scales the extrusion of single segments (the walker's
    diagonals).
 
-   Both place a point by interpolating ``Path.point_index`` along a merged
+   Both place a point by interpolating ``ExtrusionPath.point_index`` along a merged
    segment, which the writer splits there.  Every path is followed vertex by
    vertex (a closed ring repeats its first vertex, as the planner writes it).
 3. Park (raise Z, move to the back-left corner), cool (``M104 S0``,
@@ -67,7 +67,7 @@ import numpy as np
 from ..config import Settings
 from ..errors import ConfigError, NothingToPrint, PlacementError
 from ..progress import Progress
-from ..toolpath.model import SHORT_HOP_MM, Path, Toolpath, wipe_points
+from ..toolpath.model import SHORT_HOP_MM, ExtrusionPath, Toolpath, wipe_points
 from .dialects import get_dialect, normalised_ratios
 from .estimate import Box, GcodeStats, InletUsage, planned_times_s
 from .format import E_DIGITS, XYZ_DIGITS, GcodeFormatter, format_number
@@ -456,14 +456,14 @@ class GcodeWriter:
         return sa.points_mixed if self.tp.mixes[mix].is_blend else sa.points_single
 
     def _path_ends(
-        self, paths: tuple[Path, ...], next_in_section: list[Path | None]
+        self, paths: tuple[ExtrusionPath, ...], next_in_section: list[ExtrusionPath | None]
     ) -> list[tuple[bool, float, float]]:
         """``(retract, wipe_points, retract_mm)`` of each path of a section.
 
         Every path retracts at its end (the paper retracts on "each no
         extrusion movement") except one whose planner marked the hop to the
         next path of its section as staying over its own mix
-        (:attr:`Path.hop_after`), when that hop is indeed at most
+        (:attr:`ExtrusionPath.hop_after`), when that hop is indeed at most
         :data:`SHORT_HOP_MM`.  The wipe covers the path's retraction points,
         at most :data:`~..toolpath.model.MAX_WIPE_SHARE` of the path.
         """
@@ -481,7 +481,7 @@ class GcodeWriter:
         return out
 
     def _switch_place(
-        self, paths: tuple[Path, ...], ends: list[tuple[bool, float, float]], points: int
+        self, paths: tuple[ExtrusionPath, ...], ends: list[tuple[bool, float, float]], points: int
     ) -> tuple[int, float, bool]:
         """(path, point index, in full) ``points`` *extruded* points before the section's end.
 
@@ -501,7 +501,7 @@ class GcodeWriter:
 
     def _path(
         self,
-        path: Path,
+        path: ExtrusionPath,
         z: float,
         e_per_mm: float,
         speed: float,

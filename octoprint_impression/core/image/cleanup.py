@@ -22,7 +22,7 @@ import heapq
 import numpy as np
 from skimage.measure import label as cc_label
 
-from ..plan import NO_PAINT
+from ..colorplan.model import NO_PAINT
 from ..progress import Progress
 
 __all__ = ["merge_small_regions", "remove_strands", "thin_cells"]

@@ -46,7 +46,7 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from .order import GridPath, Item, or_opt_constrained, reverse_where_shorter, reversed_path
+from .path_order import GridPath, Item, or_opt_constrained, reverse_where_shorter, reversed_path
 from .simplify import simplify_chain
 
 __all__ = ["LINK_MAX_CELLS", "SEAM_SHIFT_CELLS", "contour_items", "ring_depth", "seam_shifted"]

@@ -12,12 +12,20 @@ from typing import Any, Optional
 
 import numpy as np
 
-from ..plan import PlanMix
+from ..colorplan.model import PlanMix
 
-__all__ = ["MAX_WIPE_SHARE", "SHORT_HOP_MM", "Layer", "Path", "Section", "Toolpath", "wipe_points"]
+__all__ = [
+    "MAX_WIPE_SHARE",
+    "SHORT_HOP_MM",
+    "Layer",
+    "ExtrusionPath",
+    "Section",
+    "Toolpath",
+    "wipe_points",
+]
 
 #: Longest travel that may skip retraction, and only where it stays over its
-#: own mix's printed area (:attr:`Path.hop_after`).  The paper retracts on
+#: own mix's printed area (:attr:`ExtrusionPath.hop_after`).  The paper retracts on
 #: "each no extrusion movement"; a hop this short over the mix's own lines
 #: drops at most a little of the same colour on them.
 SHORT_HOP_MM = 2.0
@@ -45,7 +53,7 @@ def wipe_points(steps: float, retract_points: float) -> float:
 
 
 @dataclass(frozen=True)
-class Path:
+class ExtrusionPath:
     """One extruding polyline.
 
     Attributes
@@ -103,7 +111,7 @@ class Section:
     """
 
     mix: int  # index into Toolpath.mixes
-    paths: tuple[Path, ...]
+    paths: tuple[ExtrusionPath, ...]
     switch_points: Optional[int] = None
 
 

@@ -38,7 +38,7 @@ two lines are 1/√2 line widths apart (the subgrid allows no other spacing
 for diagonals), so a full line there would put about 40 % too much material
 down (20–25 % over a photograph).  Every step, axial or diagonal, paints one
 subgrid cell (one line width square), so the planner gives a diagonal
-segment the flow of one point per step (``Path.flow`` = 1/√2): the volume
+segment the flow of one point per step (``ExtrusionPath.flow`` = 1/√2): the volume
 per painted area is one layer, whichever way the walk goes.  The paper's
 priority (the diagonal ``v−1`` first) is kept as it is.
 """
@@ -48,7 +48,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
-from .order import GridPath, Item
+from .path_order import GridPath, Item
 from .simplify import simplify_chain
 
 __all__ = ["DIRECTIONS", "walk_items", "walk_region"]

@@ -229,7 +229,7 @@
     /**
      * The sections of a preview layer in print order. A layer that repeats an
      * earlier one's paths has "same_as" (that layer's index) and
-     * "section_order" (indices into its sections), see core/preview.py.
+     * "section_order" (indices into its sections), see core/toolpath_json.py.
      */
     UI.layerSections = function (toolpath, layer) {
         if (!layer) return [];
@@ -383,7 +383,7 @@
 
         if (options.excluded !== false) {
             var excluded = toolpath.excluded || [];
-            // a print cell is half a line wide (core.plan)
+            // a print cell is half a line wide (core.colorplan.model)
             var pitch = toolpath.point_pitch_mm || (toolpath.line_width_mm || 0.4) / 2;
             var cell = Math.max(1.5, pitch * scale);
             ctx.fillStyle = "#000000";

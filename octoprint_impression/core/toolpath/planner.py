@@ -12,9 +12,9 @@ sections).
 
 Per path the planner also decides what only it can know (the writer sees no
 mask): whether the travel to the next path of the section is a short hop over
-the mix's own area (:attr:`~.model.Path.hop_after`; every other travel is
+the mix's own area (:attr:`~.model.ExtrusionPath.hop_after`; every other travel is
 retracted), and, for the walker, the flow of diagonal segments
-(:attr:`~.model.Path.flow`: one layer of material over the area each path
+(:attr:`~.model.ExtrusionPath.flow`: one layer of material over the area each path
 stands for, the painted cells nearest to it).  A path whose deliberately extruded part would
 be shorter than half a line width (:func:`_too_short`) is not printed: its
 cells are excluded (the paper's black spots, "print areas too small to be
@@ -29,13 +29,13 @@ from typing import Any
 import numpy as np
 from scipy import ndimage
 
+from ..colorplan.model import ColorPlan
 from ..config import Settings
 from ..errors import NothingToPrint
-from ..plan import ColorPlan
 from ..progress import Progress
 from .contour import contour_items, seam_shifted
-from .model import MAX_WIPE_SHARE, SHORT_HOP_MM, Layer, Path, Section, Toolpath
-from .order import GridPath, order_items
+from .model import MAX_WIPE_SHARE, SHORT_HOP_MM, ExtrusionPath, Layer, Section, Toolpath
+from .path_order import GridPath, order_items
 
 __all__ = ["plan_toolpath"]
 
@@ -221,7 +221,7 @@ def _section_paths(
     height_mm: float,
     line_width_mm: float,
     walk: bool,
-) -> tuple[Path, ...]:
+) -> tuple[ExtrusionPath, ...]:
     """The section's paths in mm, with their hops and flow."""
     hop_cells = SHORT_HOP_MM / pitch
     out = []
@@ -261,7 +261,7 @@ def _to_mm(
     hop: bool,
     area_mm2: float,
     line_width_mm: float,
-) -> Path:
+) -> ExtrusionPath:
     v = gp.verts
     pts = np.empty((len(v), 2), float)
     pts[:, 0] = (v[:, 1] + 0.5) * pitch
@@ -282,7 +282,7 @@ def _to_mm(
         flow = flow * min(max(area_mm2 / extruded_mm2, FLOW_MIN), FLOW_MAX)
     if np.abs(flow - 1.0).max() < 1e-3:
         flow = None
-    return Path(pts, idx, bool(gp.closed), flow=flow, hop_after=hop)
+    return ExtrusionPath(pts, idx, bool(gp.closed), flow=flow, hop_after=hop)
 
 
 def _stats(layers: list[Layer]) -> dict[str, Any]:

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .config import Mix
+from ..config import Mix
 
 __all__ = ["NO_PAINT", "ColorPlan", "PlanMix"]
 

@@ -41,13 +41,14 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
-from . import color
-from .config import Settings
-from .errors import NothingToPrint
-from .image.cleanup import merge_small_regions, remove_strands
-from .image.grid import GridSpec, grid_spec, resample
-from .image.io import LoadedImage, load_image
-from .image.mapping import (
+from .. import color
+from ..config import Settings
+from ..errors import NothingToPrint
+from ..image.cleanup import merge_small_regions, remove_strands
+from ..image.color_order import color_order
+from ..image.grid import GridSpec, grid_spec, resample
+from ..image.io import LoadedImage, load_image
+from ..image.mapping import (
     AUTO_BUDGET,
     PerceptualMap,
     choose_mixes,
@@ -55,12 +56,11 @@ from .image.mapping import (
     map_distinct,
     map_nearest,
 )
-from .image.order import color_order
-from .image.quantize import weighted_kmeans
-from .image.segment import Superpixels, superpixels
-from .palette import gamut_mixes, palette_colors, plan_mixes
-from .plan import NO_PAINT, ColorPlan, PlanMix
-from .progress import Progress
+from ..image.quantize import weighted_kmeans
+from ..image.segment import Superpixels, superpixels
+from ..palette import gamut_mixes, palette_colors, plan_mixes
+from ..progress import Progress
+from .model import NO_PAINT, ColorPlan, PlanMix
 
 __all__ = [
     "PreparedPicture",
