@@ -469,11 +469,12 @@ def test_preview_of_a_photograph_lists_the_mixes_of_its_plan(
     octoprint_server.upload(photo, name=name)
     try:
         open_tab(page, "tab_plugin_impression")
-        page.select_option("#impression_job_palette", "distinct")
+        # The defaults a new user gets (palette "auto", perceptual intent): the README's picture.
+        page.select_option("#impression_job_palette", "auto")
         run_preview(page, name, width_mm="60", k="6")
         order = page.locator(".impression-order-item").count()
         toggles = page.locator(".impression-mix-toggle").count()
-        assert order == toggles >= 4  # distinct mode: several mixes, each listed once
+        assert order == toggles >= 4  # several mixes of the gamut, each listed once
         plan = page.locator("img.impression-plan").evaluate(IMAGE_STATS_JS)
         assert plan["colours"] >= order  # every listed mix is painted in the plan
         docs_screenshot(page, "preview-tab", full_page=True)
