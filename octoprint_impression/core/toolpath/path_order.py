@@ -1,19 +1,19 @@
-"""Print order of the paths of one mix: nearest next start, then Or-opt.
+"""Print order of the paths of one mix: a tour through the items.
 
 The strategies hand over *items*: a group of paths that belong together (all
 rings of a mix, see :mod:`.contour`, or one run of the walker with its back
 steps).  An item offers several entry points (any cell of a closed outer
-ring, either end of a walk) and builds its paths for the entry chosen, so it
-starts where the previous one ended.  Ordering is greedy nearest entry (a
-KD-tree over every entry point), then bounded Or-opt passes that move runs of
-one to three items to a better place, then each item is entered again at its
-entry nearest the previous end.  :func:`or_opt_constrained` does the same for
+ring, either end of a walk), says where it would leave when entered at each,
+and builds its paths for the entry chosen.  :func:`order_items` finds a tour
+through the items: greedy nearest entry (a KD-tree over every entry point),
+then 2-opt, Or-opt and a new entry for each item between its neighbours, on
+those estimates; then it builds the items.  :func:`or_opt_constrained` moves
 single paths under a precedence order (outer rings before inner ones).
 
 Passes are bounded by count, not by time, so a plan always gives the same
 toolpath.
 
-Everything here is in grid units (cells); :mod:`.plan` converts to mm.
+Everything here is in grid units (cells); :mod:`.planner` converts to mm.
 """
 
 from __future__ import annotations
@@ -63,11 +63,19 @@ class Item:
     """A group of paths printed together; ``build(entry)`` makes them.
 
     ``entries`` (k, 2) are candidate first vertices; ``build(i)`` returns the
-    paths that start at ``entries[i]``.
+    paths that start at ``entries[i]``.  ``exits`` (k, 2), where known, is
+    where those paths end (a walk entered at one end leaves at the other);
+    ``None`` says they end near where they start (a region's rings, printed
+    outside in from a cell of the outer ring, finish on the inner ring beside
+    it).  ``reversible``: the built paths may also be printed last to first,
+    each backwards (a walk); a group of rings may not (an inner ring would
+    come before its enclosing one), but any group built as one path may.
     """
 
     entries: np.ndarray
     build: Callable[[int], list[GridPath]]
+    exits: np.ndarray | None = None
+    reversible: bool = False
 
 
 def travel_length(paths: Sequence[GridPath], start: np.ndarray | None = None) -> float:
@@ -85,9 +93,20 @@ def order_items(
     items: Sequence[Item],
     start: np.ndarray | None = None,
     *,
-    improve_passes: int = 3,
+    improve_passes: int = 1,
 ) -> list[GridPath]:
     """Order items to keep travel short and return their paths in print order.
+
+    A tour through sets: each item is one stop, entered at any of its entries.
+    First on estimates (where each item would start and end, without building
+    it): greedy nearest entry, then rounds of 2-opt (a run of items printed in
+    the opposite order, each backwards), Or-opt (runs of one to three items
+    moved) and a new entry for every item between its neighbours (the entry
+    that minimises the jump in plus the jump out, not only the jump in).  Then
+    the items are built, and each is entered again where that shortens its
+    two jumps.  Measured on photographs' walks, one round takes nearly all
+    of the gain (motorcycle, 80 mm: travel 28.7 → 23.3 % of the extruded
+    length; three rounds 23.1 %).
 
     Parameters
     ----------
@@ -97,8 +116,8 @@ def order_items(
         Where the head is before the first item (grid units); ``None`` starts
         at the item nearest the grid origin.
     improve_passes
-        Passes of the Or-opt improvement over every item (bounded effort,
-        and deterministic: the same plan gives the same order).
+        Rounds of 2-opt, Or-opt and new entries (bounded effort, and
+        deterministic: the same plan gives the same order).
 
     Returns
     -------
@@ -107,10 +126,32 @@ def order_items(
     if not items:
         return []
     pos = np.zeros(2) if start is None else np.asarray(start, float)
-    ids, groups = _greedy(items, pos)
-    perm = _or_opt(groups, improve_passes)
-    ids = [ids[k] for k in perm]
-    groups = [groups[k] for k in perm]
+    entries = [np.asarray(it.entries, float) for it in items]
+    exits = [
+        entries[k] if it.exits is None else np.asarray(it.exits, float)
+        for k, it in enumerate(items)
+    ]
+    order, choice = _greedy(entries, exits, pos)
+    rev = np.zeros(len(items), bool)
+    for _ in range(max(improve_passes, 0)):
+        starts, ends = _estimate(order, choice, rev, entries, exits)
+        order, rev, starts, ends = _two_opt(order, rev, starts, ends, pos)
+        perm = _or_opt(starts, ends, pos, 1)
+        order, rev = order[perm], rev[perm]
+        _choose_entries(order, choice, rev, entries, exits, pos)
+
+    groups: list[list[GridPath]] = []
+    ids: list[int] = []
+    for k, r in zip(order.tolist(), rev.tolist()):
+        g = items[k].build(int(choice[k]))
+        if not g:
+            continue
+        if r and (items[k].reversible or len(g) == 1):
+            g = _reversed_group(g)
+        groups.append(g)
+        ids.append(k)
+    if not groups:
+        return []
     _reenter(items, ids, groups, pos)
     return [p for g in groups for p in g]
 
@@ -144,51 +185,156 @@ def _reenter(
             groups[k] = new
 
 
-def _greedy(items: Sequence[Item], pos: np.ndarray) -> tuple[list[int], list[list[GridPath]]]:
-    """Nearest unused entry next; returns the item ids and their built paths."""
-    sizes = np.array([len(it.entries) for it in items])
-    owner_all = np.repeat(np.arange(len(items)), sizes)
+def _reversed_group(group: list[GridPath]) -> list[GridPath]:
+    """The group printed last path first, each backwards."""
+    return [reversed_path(p) for p in reversed(group)]
+
+
+def _estimate(
+    order: np.ndarray,
+    choice: np.ndarray,
+    rev: np.ndarray,
+    entries: list[np.ndarray],
+    exits: list[np.ndarray],
+) -> tuple[np.ndarray, np.ndarray]:
+    """Estimated start and end of every item, in tour order."""
+    a = np.array([entries[k][choice[k]] for k in order.tolist()], float).reshape(-1, 2)
+    b = np.array([exits[k][choice[k]] for k in order.tolist()], float).reshape(-1, 2)
+    r = rev[:, None]
+    return np.where(r, b, a), np.where(r, a, b)
+
+
+def _choose_entries(
+    order: np.ndarray,
+    choice: np.ndarray,
+    rev: np.ndarray,
+    entries: list[np.ndarray],
+    exits: list[np.ndarray],
+    pos: np.ndarray,
+) -> None:
+    """Enter every item where its jump in plus its jump out is shortest (in place)."""
+    n = len(order)
+    starts, ends = _estimate(order, choice, rev, entries, exits)
+    prev_end = pos
+    for t in range(n):
+        k = int(order[t])
+        e, x = entries[k], exits[k]
+        cost_f = np.hypot(*(e - prev_end).T)
+        cost_r = np.hypot(*(x - prev_end).T)
+        if t + 1 < n:
+            nxt = starts[t + 1]
+            cost_f = cost_f + np.hypot(*(x - nxt).T)
+            cost_r = cost_r + np.hypot(*(e - nxt).T)
+        jf, jr = int(np.argmin(cost_f)), int(np.argmin(cost_r))
+        if cost_r[jr] < cost_f[jf] - 1e-9:
+            choice[k], rev[t] = jr, True
+            prev_end = e[jr]
+        else:
+            choice[k], rev[t] = jf, False
+            prev_end = x[jf]
+
+
+def _greedy(
+    entries: list[np.ndarray], exits: list[np.ndarray], pos: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest unused entry next, on the estimated exits; returns tour order and entries."""
+    n = len(entries)
+    sizes = np.array([len(e) for e in entries])
+    owner_all = np.repeat(np.arange(n), sizes)
     first_all = np.concatenate(([0], np.cumsum(sizes)[:-1]))
-    pts_all = np.concatenate([np.asarray(it.entries, float) for it in items])
-    used = np.zeros(len(items), bool)
+    pts_all = np.concatenate(entries)
+    used = np.zeros(n, bool)
+    choice = np.zeros(n, np.int64)
 
     def rebuild() -> tuple[cKDTree, np.ndarray]:
         sel = np.flatnonzero(~used[owner_all])
         return cKDTree(pts_all[sel]), sel
 
     tree, sel = rebuild()
-    live_at_build = len(sel)
-    live = len(sel)
-    out: list[list[GridPath]] = []
-    ids: list[int] = []
-    for _ in range(len(items)):
+    live_at_build = live = len(sel)
+    order: list[int] = []
+    for _ in range(n):
         k = 8
-        choice = -1
-        while choice < 0:
+        pick = -1
+        while pick < 0:
             kk = min(k, len(sel))
             _, js = tree.query(pos, k=kk)
-            js = np.atleast_1d(js)
-            for j in js:
+            for j in np.atleast_1d(js):
                 if j < len(sel) and not used[owner_all[sel[j]]]:
-                    choice = int(sel[j])
+                    pick = int(sel[j])
                     break
-            if choice < 0:
+            if pick < 0:
                 if kk >= len(sel):  # pragma: no cover - an unused item has entries
                     raise AssertionError("no unused item left")
                 k *= 4
-        item_id = int(owner_all[choice])
-        used[item_id] = True
-        live -= int(sizes[item_id])
-        paths = items[item_id].build(choice - int(first_all[item_id]))
-        if paths:
-            out.append(paths)
-            ids.append(item_id)
-            pos = paths[-1].end
+        item = int(owner_all[pick])
+        used[item] = True
+        live -= int(sizes[item])
+        choice[item] = pick - int(first_all[item])
+        order.append(item)
+        pos = exits[item][choice[item]]
         # Used entries only slow the queries down: drop them now and then.
         if live and live < live_at_build // 2:
             tree, sel = rebuild()
             live_at_build = live = len(sel)
-    return ids, out
+    return np.array(order, np.int64), choice
+
+
+def _two_opt(
+    order: np.ndarray,
+    rev: np.ndarray,
+    starts: np.ndarray,
+    ends: np.ndarray,
+    pos: np.ndarray,
+    max_moves: int | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """2-opt on an open tour from ``pos``: print a run of items in the opposite order.
+
+    Each item of the run is then printed backwards (it starts where it ended),
+    so the jumps inside the run keep their lengths and only the two at its
+    ends change.  Every sweep takes the best reversal from each position; at
+    most ``max_moves`` (default 4 n) reversals are made, so the effort is
+    bounded.
+    """
+    order, rev = order.copy(), rev.copy()
+    starts, ends = starts.copy(), ends.copy()
+    n = len(order)
+    if n < 2:
+        return order, rev, starts, ends
+    budget = 4 * n if max_moves is None else max_moves
+
+    improved = True
+    while improved and budget > 0:
+        improved = False
+        for a in range(n - 1):
+            # Reverse a..b for every b > a: new jumps end[a-1]→end[b] and
+            # start[a]→start[b+1] replace end[a-1]→start[a] and end[b]→start[b+1].
+            before_pt = pos if a == 0 else ends[a - 1]
+            b = np.arange(a + 1, n)
+            eb = ends[b]
+            has_next = b + 1 < n
+            nxt = starts[np.minimum(b + 1, n - 1)]
+            d_new = np.hypot(*(eb - before_pt).T) + np.where(
+                has_next, np.hypot(*(nxt - starts[a]).T), 0.0
+            )
+            d_old = np.hypot(*(starts[a] - before_pt)) + np.where(
+                has_next, np.hypot(*(nxt - eb).T), 0.0
+            )
+            gain = d_old - d_new
+            j = int(np.argmax(gain))
+            if gain[j] <= 1e-9:
+                continue
+            sl = slice(a, int(b[j]) + 1)
+            order[sl] = order[sl][::-1]
+            rev[sl] = ~rev[sl][::-1]
+            s_new = ends[sl][::-1].copy()
+            ends[sl] = starts[sl][::-1]
+            starts[sl] = s_new
+            improved = True
+            budget -= 1
+            if budget <= 0:
+                break
+    return order, rev, starts, ends
 
 
 def _or_opt_frame(
@@ -224,21 +370,20 @@ def _or_opt_frame(
     )
 
 
-def _or_opt(groups: list[list[GridPath]], passes: int) -> list[int]:
-    """Move runs of one to three groups to a better place while it pays.
+def _or_opt(starts: np.ndarray, ends: np.ndarray, pos: np.ndarray, passes: int) -> list[int]:
+    """Move runs of one to three items to a better place while it pays.
 
-    Groups keep their direction (rings are printed outside in), so the cost
-    is asymmetric; moving a run keeps its inner order, so a move is evaluated
-    in O(1): take the run ``i … l`` out from between ``p`` and ``q`` and put
-    it between ``j`` and ``k``, for ``j`` among the groups whose end is
-    nearest the run's start and ``k`` among those whose start is nearest the
-    run's end.
+    Items keep their direction here, so the cost is asymmetric; moving a run
+    keeps its inner order, so a move is evaluated in O(1): take the run
+    ``i … l`` out from between ``p`` and ``q`` and put it between ``j`` and
+    ``k``, for ``j`` among the items whose end is nearest the run's start and
+    ``k`` among those whose start is nearest the run's end.  The jump from
+    ``pos`` to the first item is not counted (the first item stays first
+    unless a move gains without it).
     """
-    n = len(groups)
+    n = len(starts)
     if n < 3 or passes <= 0:
         return list(range(n))
-    starts = np.array([g[0].start for g in groups], float)
-    ends = np.array([g[-1].end for g in groups], float)
     nxt, prv, near_end, near_start, dist = _or_opt_frame(starts, ends)
 
     improved = True

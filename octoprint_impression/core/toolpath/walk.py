@@ -273,4 +273,5 @@ def _walk_item(paths: list[GridPath]) -> Item:
             out.append(GridPath(p.verts[::-1].copy(), last - p.index[::-1], False, p.cells))
         return out
 
-    return Item(entries, build)
+    # Entered at one end, a walk leaves at the other, and either way is a print.
+    return Item(entries, build, exits=entries[::-1].copy(), reversible=True)
