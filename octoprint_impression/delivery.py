@@ -26,7 +26,7 @@ import threading
 import time
 from typing import Any, Optional
 
-from flask_babel import gettext
+from flask_babel import gettext, ngettext
 
 from .core.errors import ConfigError
 from .core.gcode.delivery import (
@@ -203,23 +203,35 @@ class DeliveryGuard:
         values = {
             "tools": tool_ranges(verdict.dropped),
             "profile": profile.get("name") or profile.get("id") or "",
-            "count": self._extruders(profile),
         }
+        count = self._extruders(profile)
         if source == "file":
-            return gettext(
+            return ngettext(
                 "This G-code file switches mixes with %(tools)s, but OctoPrint will not send "
-                'them: the printer profile "%(profile)s" has %(count)d extruder(s), and '
+                'them: the printer profile "%(profile)s" has %(num)d extruder, and '
                 "OctoPrint drops every tool change beyond that (Settings > Serial Connection "
                 '> Behaviour: "Sanity check tool commands"). The painting would print in one '
                 "mix.",
+                "This G-code file switches mixes with %(tools)s, but OctoPrint will not send "
+                'them: the printer profile "%(profile)s" has %(num)d extruders, and '
+                "OctoPrint drops every tool change beyond that (Settings > Serial Connection "
+                '> Behaviour: "Sanity check tool commands"). The painting would print in one '
+                "mix.",
+                count,
                 **values,
             )
-        return gettext(
+        return ngettext(
             "A job sliced with the current settings switches mixes with %(tools)s, but "
-            'OctoPrint will not send them: the printer profile "%(profile)s" has %(count)d '
-            "extruder(s), and OctoPrint drops every tool change beyond that (Settings > Serial "
+            'OctoPrint will not send them: the printer profile "%(profile)s" has %(num)d '
+            "extruder, and OctoPrint drops every tool change beyond that (Settings > Serial "
             'Connection > Behaviour: "Sanity check tool commands"). The painting would print '
             "in one mix.",
+            "A job sliced with the current settings switches mixes with %(tools)s, but "
+            'OctoPrint will not send them: the printer profile "%(profile)s" has %(num)d '
+            "extruders, and OctoPrint drops every tool change beyond that (Settings > Serial "
+            'Connection > Behaviour: "Sanity check tool commands"). The painting would print '
+            "in one mix.",
+            count,
             **values,
         )
 

@@ -56,6 +56,7 @@ def test_a_t_tool_job_on_a_one_extruder_profile_is_refused_until_fixed(
         assert body["needed_extruders"] == 3 and body["sanity_check_tools"] is True
         assert body["printer_profile"]["extruders"] == 1
         assert "T1\u2013T2" in body["message"] and "Default" in body["message"]
+        assert "has 1 extruder," in body["message"]  # the counted noun agrees
         assert body["fixes"][0]["id"] == "printer_profile" and body["fixes"][0]["label"]
 
         # The default settings (marlin-inplace) need no fix on the same profile.
