@@ -18,11 +18,17 @@ from octoprint_impression.core.gcode.estimate import GcodeStats
 from octoprint_impression.core.palette import palette_colors
 from octoprint_impression.core.pipeline import convert
 
-#: A tiny painting: one layer, no prime line (it is one mix, printed slowly), a hot end
-#: above Marlin's EXTRUDE_MINTEMP (170 °C) but no bed heating, so the shared firmware
-#: process heats once in a few seconds.
+#: The jobs' nozzle temperature: above Marlin's EXTRUDE_MINTEMP (170 °C).  The tests keep
+#: the nozzle at it between jobs, so a job's own ``M109`` finds it hot.
+NOZZLE_TEMP_C = 190
+#: A tiny painting: one layer, no prime line (it is one mix, printed slowly), no bed heating.
 SMALL = {
-    "print": {"layers": 1, "nozzle_temp_c": 190, "bed_temp_c": 0, "prime_line": False},
+    "print": {
+        "layers": 1,
+        "nozzle_temp_c": NOZZLE_TEMP_C,
+        "bed_temp_c": 0,
+        "prime_line": False,
+    },
 }
 WIDTH_MM = {"squares": 12.0, "photo": 10.0}
 

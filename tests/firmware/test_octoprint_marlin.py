@@ -16,17 +16,17 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from firmware_jobs import MIX_LINE, net_e_mm, photograph
+from firmware_jobs import MIX_LINE, NOZZLE_TEMP_C, net_e_mm, photograph
 
 from harness import OctoPrintServer
 from harness.marlin import E_STEPS_PER_MM, PtyBridge
 from harness.server_helpers import slicing_outcome
 
-#: A tiny one-layer painting with a quick heat-up (see firmware_jobs.SMALL).
+#: A tiny one-layer painting without bed heating (see firmware_jobs.SMALL).
 SMALL_PROFILE = {
     "profile.placement.width_mm": 10,
     "profile.print.layers": 1,
-    "profile.print.nozzle_temp_c": 190,
+    "profile.print.nozzle_temp_c": NOZZLE_TEMP_C,
     "profile.print.bed_temp_c": 0,
 }
 _SEND = re.compile(r"Send: (?:N\d+ )?([^*\r\n]+?)(?:\*\d+)?\s*$")
@@ -69,11 +69,24 @@ def rig(
         assert state, f"OctoPrint did not get Marlin Operational: {server.printer_state()}\n" + (
             server.log_tail(30)
         )
+        # Heating from cold takes ~30 s of wall time: start it now, while the first test
+        # uploads and slices; the jobs' own M104/M109 then find the nozzle hot.
+        preheat(server)
         yield server, bridge
     finally:
         server.api("POST", "/api/connection", json={"command": "disconnect"})
         server.stop()
         bridge.close()
+
+
+def preheat(server: OctoPrintServer) -> None:
+    """Set the nozzle to the jobs' temperature through OctoPrint (as a user's preheat)."""
+    r = server.api(
+        "POST",
+        "/api/printer/tool",
+        json={"command": "target", "targets": {"tool0": NOZZLE_TEMP_C}},
+    )
+    assert r.status_code == 204, r.text
 
 
 def serial_log(server: OctoPrintServer) -> str:
@@ -122,12 +135,13 @@ def push_back_pending_retraction(
 ) -> None:
     """Feed the retraction the job leaves pending (the per-inlet figures count it as used).
 
-    Waits until Marlin has done it: ``M400`` then an echo of a text new to this call.
+    Waits until Marlin has done it: ``M400`` then an echo of a text new to this call.  The
+    nozzle the job turned off is heated again for the next job (as a host's preheat).
     """
     used_mm = sum(i["length"] for i in analysis["impression"]["inlets"])
     pending = used_mm - net_e_mm(gcode.splitlines())
     token = f"pushed-{uuid.uuid4().hex[:8]}"
-    commands = ["M400", f"M118 E1 {token}"]
+    commands = [f"M104 S{NOZZLE_TEMP_C}", "M400", f"M118 E1 {token}"]
     if pending > 0:
         commands = ["M302 P1", f"G1 E{pending:.5f} F300", "M302 P0", *commands]
     r = server.api("POST", "/api/printer/command", json={"commands": commands})

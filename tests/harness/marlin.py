@@ -42,6 +42,7 @@ from .server import REPO_ROOT
 __all__ = [
     "E_STEPS_PER_MM",
     "FIRMWARE_COMPLAINTS",
+    "SIM_HOTEND_PID",
     "Marlin",
     "MarlinUnavailable",
     "marlin_binary",
@@ -58,6 +59,13 @@ FIRMWARE_COMPLAINTS = re.compile(
     r"|Printer halted|Unknown [A-Z]-?code",
     re.IGNORECASE,
 )
+#: Heater gains (``M301``, an EEPROM setting) for the simulator's hot end.  Marlin's stock
+#: gains (22.2/1.08/114, tuned for a real heater block) take 15-30 s of wall time at
+#: MARLIN_SIM_SPEED 3 to settle at a new target on the simulator's first-order thermal model
+#: (build.sh's Heater.cpp patch), so every ``M109`` of a job waited that long; with these a
+#: warm nozzle settles within Marlin's own ``TEMP_RESIDENCY_TIME`` (about 4 s of wall time).
+#: The firmware build and the jobs are unchanged; only how hard the PID loop pushes.
+SIM_HOTEND_PID = "M301 P100 I8 D200"
 _SIM_POS = re.compile(r"SIM_POS X:(-?\d+) Y:(-?\d+) Z:(-?\d+)((?: E\d+:-?\d+)+)")
 
 
@@ -254,16 +262,21 @@ class Marlin:
                 out.append(self.send(code))
         return out
 
-    def boot(self, timeout_s: float = 60.0) -> None:
-        """Wait until the firmware answers (it prints ``start`` and its settings at boot)."""
+    def boot(self, timeout_s: float = 60.0, *, tune_heater: bool = True) -> None:
+        """Wait until the firmware answers (it prints ``start`` and its settings at boot).
+
+        With ``tune_heater`` the hot end gets :data:`SIM_HOTEND_PID` (not saved).
+        """
         deadline = time.monotonic() + timeout_s
         while True:
             try:
                 self.send("M110 N0", timeout_s=5.0)
-                return
+                break
             except TimeoutError:
                 if time.monotonic() > deadline or self.proc.poll() is not None:
                     raise
+        if tune_heater:
+            self.send(SIM_HOTEND_PID)
 
     def steps(self, timeout_s: float = 10.0) -> Steps:
         """Stepper positions after every queued move has finished (``M400`` then SIGUSR1)."""
@@ -296,8 +309,27 @@ class Marlin:
         self.close()
 
 
+def save_eeprom(binary: Path, workdir: Path, commands: Iterable[str]) -> None:
+    """Run ``commands`` then ``M500`` in a Marlin in ``workdir``: its ``eeprom.dat``.
+
+    A Marlin started later in the same directory boots with those settings, as a printer
+    does after ``M500`` and a power cycle.
+    """
+    # The Linux HAL only writes an eeprom.dat that exists (an empty one reads as erased).
+    (workdir / "eeprom.dat").touch()
+    with Marlin(binary, workdir) as fw:
+        fw.boot(tune_heater=False)
+        for line in commands:
+            fw.send(line)
+        ex = fw.send("M500")
+    if not any("Settings Stored" in a for a in ex.answers):
+        raise RuntimeError(f"Marlin did not store its settings in {workdir}: {ex.answers}")
+
+
 class PtyBridge:
     """Marlin's pipes bridged to a pseudo-terminal that OctoPrint opens as a serial port.
+
+    Marlin boots with :data:`SIM_HOTEND_PID` saved in its EEPROM (see :func:`save_eeprom`).
 
     Attributes
     ----------
@@ -320,6 +352,7 @@ class PtyBridge:
         with contextlib.suppress(FileNotFoundError):
             self.port.unlink()
         self.port.symlink_to(self._slave_name)
+        save_eeprom(binary, workdir, [SIM_HOTEND_PID])
         env = dict(os.environ, MARLIN_SIM_SPEED=str(speed))
         self.proc = subprocess.Popen(
             [str(binary)],
