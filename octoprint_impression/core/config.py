@@ -206,6 +206,15 @@ class ImageParams:
     compactness: float = field(default=10.0, metadata=_rng(0.01, 1000))
     #: Regions smaller than this are merged into their longest-border neighbour.
     min_area_mm2: float = field(default=1.0, metadata=_rng(0, 10000))
+    #: Regions from ``min_area_mm2`` up to this are merged too when a neighbour's
+    #: mix renders them almost as well as their own (``merge_max_error``): fewer
+    #: regions (less travel), the picture's structure kept.  At most
+    #: ``min_area_mm2``: off.  Not in palette mode "distinct" (its mixes are not
+    #: the nearest on purpose).
+    merge_area_mm2: float = field(default=30.0, metadata=_rng(0, 10000))
+    #: The most such a merge may add to the region's mean colour error (ΔE00 with
+    #: lightness weighted 2.5×, against what the superpixels aimed at).
+    merge_max_error: float = field(default=6.0, metadata=_rng(0, 100))
     #: "auto": choose ``k`` mixes from the whole mixing gamut (and the palette's own
     #: mixes); "nearest"/"distinct": k-means clusters mapped onto the palette's mixes.
     palette_mode: str = field(default="auto", metadata={"choices": PALETTE_MODES})

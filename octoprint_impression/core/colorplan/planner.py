@@ -44,7 +44,7 @@ from PIL import Image
 from .. import color
 from ..config import Settings
 from ..errors import NothingToPrint
-from ..image.cleanup import merge_small_regions, remove_strands
+from ..image.cleanup import RenderError, merge_small_regions, remove_strands
 from ..image.color_order import color_order
 from ..image.grid import GridSpec, grid_spec, resample
 from ..image.io import LoadedImage, load_image
@@ -52,6 +52,7 @@ from ..image.mapping import (
     AUTO_BUDGET,
     PerceptualMap,
     choose_mixes,
+    distance,
     fit_perceptual,
     map_distinct,
     map_nearest,
@@ -162,6 +163,25 @@ def _mean_delta_e(image: _Palettised, cells: np.ndarray, mix_lab: np.ndarray) ->
     uniq, counts = np.unique(pairs, return_counts=True)
     d = color.delta_e00(image.lab[uniq // n_mix], mix_lab[uniq % n_mix])
     return float((d * counts).sum() / counts.sum())
+
+
+def _merge_error(sp: Superpixels, targets: np.ndarray, mix_lab: np.ndarray) -> RenderError:
+    """Each superpixel's error in each mix in use: what the cleanup's merge weighs.
+
+    The colours are the superpixels' targets (their means after the rendering
+    intent: what the assignment aimed at), the error is
+    :func:`~.image.mapping.distance` with lightness weighted as in the
+    perceptual intent whatever the intent, because lightness is the
+    structure a merge must not lose: measured with plain ΔE00 under the
+    colorimetric intent, the merge took most of hubble_deep_field's stars
+    (print lightness r 0.42 → 0.25; lightness-weighted: 0.46).  Superpixel
+    targets rather than each cell's colour: before cleanup a region is made of
+    whole superpixels and its lightness seen at 1 mm is their mean; and the
+    perceptual map of every distinct cell colour would cost several SLIC
+    passes (1.3 s against 0.2 s for SLIC on motorcycle_left at 100 mm).
+    """
+    err = distance(targets[:, None, :], mix_lab[None, :, :], PERCEPTUAL_LIGHTNESS_WEIGHT)
+    return RenderError(sp.labels, err)
 
 
 def load_for_settings(
@@ -393,13 +413,28 @@ def make_color_plan(
     stages.stop()
 
     sub = stages.start("cleanup")
-    min_cells = math.ceil(opts.min_area_mm2 / spec.cell_pitch_mm**2 - 1e-9)
-    cells, merged = merge_small_regions(cells, min_cells, sub.sub(0, 0.6))
+    pitch2 = spec.cell_pitch_mm**2
+    min_cells = math.ceil(opts.min_area_mm2 / pitch2 - 1e-9)
+    merge_cells = math.ceil(opts.merge_area_mm2 / pitch2 - 1e-9)
+    # Cleanup numbers the mixes in use 0..m-1: the columns of the error table.
+    in_use = np.unique(cells[cells >= 0])
+    cells = np.where(cells >= 0, np.searchsorted(in_use, cells), NO_PAINT)
+    rule: dict[str, Any] = {}
+    # Not in "distinct": its mixes are not the nearest ones on purpose, so a
+    # merge judged by colour error would undo the mode's one mix per cluster.
+    if merge_cells > min_cells and in_use.size > 1 and opts.palette_mode != "distinct":
+        rule = {
+            "render_error": _merge_error(sp, targets, cand_lab[in_use]),
+            "merge_cells": merge_cells,
+            "max_mean_error": opts.merge_max_error,
+        }
+    cells, merged = merge_small_regions(cells, min_cells, sub.sub(0, 0.6), **rule)
     cells, excluded = remove_strands(cells)
     # Losing a thin tail can leave a region below the minimum: merge once more
     # (this creates no new strands: a merged region is made of 2×2 blocks).
-    cells, merged_again = merge_small_regions(cells, min_cells, sub.sub(0.8, 1.0))
+    cells, merged_again = merge_small_regions(cells, min_cells, sub.sub(0.8, 1.0), **rule)
     merged += merged_again
+    cells = np.where(cells >= 0, in_use[np.maximum(cells, 0)], NO_PAINT)
     stages.stop()
 
     stages.start("order")
@@ -415,7 +450,6 @@ def make_color_plan(
         raise NothingToPrint("every painted area was narrower than one line: nothing to print")
 
     stages.start("stats")
-    pitch2 = spec.cell_pitch_mm**2
     counts = np.bincount(cells[cells >= 0].astype(np.int64), minlength=len(mixes))
     # Against the picture itself, whatever the intent aimed at.
     mean_de = _mean_delta_e(image8, cells, mixes_lab)

@@ -8,6 +8,11 @@ diagonal-only link).  Two steps, the paper's "removal of small areas of pixels":
    (ties: the larger neighbour, then the lower id).  When that links it to
    further regions of the new mix they become one region, so areas stay true.
    A small region with no painted neighbour (an island in transparency) stays.
+   Larger regions, up to ``image.merge_area_mm2``, are judged by the picture
+   (:class:`RenderError`): one whose colours the neighbour's mix renders
+   almost as well as its own (quantisation noise at a boundary between two
+   mixes) merges; one the neighbour's mix would render badly (a star on a
+   dark sky) stays.  Each is a tour stop, a retraction and a wipe fewer.
 2. :func:`remove_strands`: a cell that lies in no 2×2 block of its own mix is
    part of a strand narrower than one line (two cells); it takes the mix most
    common among its painted 4-neighbours that are not thin themselves.  Up to
@@ -18,6 +23,7 @@ diagonal-only link).  Two steps, the paper's "removal of small areas of pixels":
 from __future__ import annotations
 
 import heapq
+from dataclasses import dataclass
 
 import numpy as np
 from skimage.measure import label as cc_label
@@ -25,7 +31,7 @@ from skimage.measure import label as cc_label
 from ..colorplan.model import NO_PAINT
 from ..progress import Progress
 
-__all__ = ["merge_small_regions", "remove_strands", "thin_cells"]
+__all__ = ["RenderError", "merge_small_regions", "remove_strands", "thin_cells"]
 
 
 def _adjacency(lab: np.ndarray, n: int) -> list[dict[int, int]]:
@@ -46,10 +52,52 @@ def _adjacency(lab: np.ndarray, n: int) -> list[dict[int, int]]:
     return nbr
 
 
+@dataclass(frozen=True)
+class RenderError:
+    """What rendering each cell in each mix costs the picture: the price of a merge.
+
+    ``index`` gives each cell's colour (a row of ``error``; -1 off paint) and
+    ``error[i, j]`` is the error of rendering colour ``i`` in mix ``j`` (mix ids
+    as in the cell grid).  Summed over a region, it says how well its own mix
+    and each neighbour's mix render what the region stands for.
+    """
+
+    index: np.ndarray  # int (rows, cols)
+    error: np.ndarray  # float (n_colours, n_mixes)
+
+    def region_sums(self, lab: np.ndarray, n: int) -> np.ndarray:
+        """float ``(n + 1, n_mixes)``: summed error of regions 0..n in each mix."""
+        flat = lab.ravel()
+        idx = self.index.ravel()
+        painted = (flat > 0) & (idx >= 0)
+        flat, idx = flat[painted], idx[painted]
+        return np.stack(
+            [
+                np.bincount(flat, weights=self.error[idx, j], minlength=n + 1)
+                for j in range(self.error.shape[1])
+            ],
+            axis=1,
+        )
+
+
 def merge_small_regions(
-    cells: np.ndarray, min_cells: int, progress: Progress | None = None
+    cells: np.ndarray,
+    min_cells: int,
+    progress: Progress | None = None,
+    *,
+    render_error: RenderError | None = None,
+    merge_cells: int = 0,
+    max_mean_error: float = 0.0,
 ) -> tuple[np.ndarray, int]:
-    """Merge regions smaller than ``min_cells`` into their longest-border neighbour.
+    """Merge regions smaller than ``min_cells``, and cheap ones below ``merge_cells``.
+
+    Smallest first.  A region below ``min_cells`` joins the neighbour it shares
+    the longest border with.  With ``render_error``, a region from
+    ``min_cells`` up to below ``merge_cells`` joins the neighbour whose mix
+    renders it best, if that adds at most ``max_mean_error`` per cell to its
+    error in its own mix; otherwise it stays.  So quantisation noise (cells
+    that fell just across the decision boundary between two mixes) goes, and
+    a bright star on a dark sky, far from the sky's mix, stays.
 
     Parameters
     ----------
@@ -57,13 +105,22 @@ def merge_small_regions(
         int ``(rows, cols)`` mix index per cell, :data:`NO_PAINT` for none.
     min_cells
         Regions with fewer cells are merged.
+    progress
+        Progress and cancel check.
+    render_error
+        Each cell's error in each mix (:class:`RenderError`); ``None``: only
+        ``min_cells`` applies.
+    merge_cells, max_mean_error
+        The area bound (cells) and the limit (error per cell) of the merge
+        that weighs the picture.
 
     Returns
     -------
     cells, merged
         The new grid and the number of regions that changed mix.
     """
-    if min_cells <= 1:
+    bound = max(min_cells, merge_cells if render_error is not None else 0)
+    if bound <= 1:
         return cells.copy(), 0
     lab = cc_label(cells.astype(np.int64) + 1, background=0, connectivity=1)
     n = int(lab.max())
@@ -72,13 +129,14 @@ def merge_small_regions(
     area[0] = 0
     mix = np.full(n + 1, NO_PAINT, np.int64)
     mix[flat] = cells.ravel()
-    small = np.nonzero((area < min_cells) & (np.arange(n + 1) > 0))[0]
+    small = np.nonzero((area < bound) & (np.arange(n + 1) > 0))[0]
     if small.size == 0:
         return cells.copy(), 0
     nbr = _adjacency(lab, n)
     parent = np.arange(n + 1)
     area_l = area.tolist()
     mix_l = mix.tolist()
+    sums = render_error.region_sums(lab, n) if render_error is not None else None
     heap = [(area_l[r], r) for r in small.tolist()]
     heapq.heapify(heap)
     merged = 0
@@ -89,6 +147,8 @@ def merge_small_regions(
         area_l[dst] += area_l[src]
         area_l[src] = 0
         parent[src] = dst
+        if sums is not None:
+            sums[dst] += sums[src]
         into = nbr[dst]
         into.pop(src, None)
         for s, b in nbr[src].items():
@@ -100,20 +160,35 @@ def merge_small_regions(
             ns[dst] = ns.get(dst, 0) + b
         nbr[src] = {}
 
+    def cheapest(r: int) -> int:
+        """The neighbour whose mix renders ``r`` best, or -1 when that costs too much."""
+        assert sums is not None
+        row = sums[r]
+        # Least error, then the longest border, the larger region, the lower id.
+        t = min(nbr[r], key=lambda s: (row[mix_l[s]], -nbr[r][s], -area_l[s], s))
+        if row[mix_l[t]] - row[mix_l[r]] > max_mean_error * area_l[r]:
+            return -1
+        return t
+
     done = 0
     while heap:
         a, r = heapq.heappop(heap)
         done += 1
         if progress is not None and done % 4096 == 0:
             progress.report(min(done / total, 1.0))
-        if parent[r] != r or area_l[r] >= min_cells:
+        if parent[r] != r or area_l[r] >= bound:
             continue
         if area_l[r] != a:
             heapq.heappush(heap, (area_l[r], r))
             continue
         if not nbr[r]:
             continue  # an island in transparency: nothing to merge into
-        t = max(nbr[r].items(), key=lambda kv: (kv[1], area_l[kv[0]], -kv[0]))[0]
+        if area_l[r] < min_cells:
+            t = max(nbr[r].items(), key=lambda kv: (kv[1], area_l[kv[0]], -kv[0]))[0]
+        else:
+            t = cheapest(r)
+            if t < 0:
+                continue  # picture structure: it stays
         newly = [s for s in nbr[r] if s != t and mix_l[s] == mix_l[t]]
         absorb(r, t)
         merged += 1
@@ -127,7 +202,7 @@ def merge_small_regions(
                 root = s
             else:
                 absorb(s, root)
-        if area_l[root] < min_cells:
+        if area_l[root] < bound:
             heapq.heappush(heap, (area_l[root], root))
     # Resolve each region to its root's mix (roots never change mix).
     final = np.asarray(parent)

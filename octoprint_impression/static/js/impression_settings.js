@@ -181,6 +181,24 @@ $(function () {
                     step: 0.1
                 },
                 {
+                    key: "image.merge_area_mm2",
+                    label: gettext("Merge look-alike regions up to"),
+                    unit: gettext("mm²"),
+                    step: 1,
+                    help: gettext(
+                        "A region up to this size takes a neighbour's colour when that colour renders it almost as well as its own: fewer regions, less travel, while stars on a dark sky stay. At most the smallest region: off."
+                    )
+                },
+                {
+                    key: "image.merge_max_error",
+                    label: gettext("Colour error a merge may add"),
+                    unit: gettext("ΔE00"),
+                    step: 0.5,
+                    help: gettext(
+                        "How much worse, on average per cell, the neighbour's colour may render a region that merges (lightness differences count 2.5 times)."
+                    )
+                },
+                {
                     key: "image.auto_step",
                     label: gettext("Ratio step of the automatic palette"),
                     step: 0.05
