@@ -1,12 +1,22 @@
-"""Small-region merging and thin-strand removal on hand-made grids."""
+"""Small-region merging and thin-strand removal on hand-made grids and pictures."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from skimage.measure import label
 
 from octoprint_impression.core.colorplan.model import NO_PAINT
-from octoprint_impression.core.image.cleanup import merge_small_regions, remove_strands, thin_cells
+from octoprint_impression.core.colorplan.planner import make_color_plan
+from octoprint_impression.core.config import settings_from_dict
+from octoprint_impression.core.errors import ConfigError
+from octoprint_impression.core.image.cleanup import (
+    RenderError,
+    merge_small_regions,
+    remove_strands,
+    thin_cells,
+)
+from octoprint_impression.core.image.io import LoadedImage
 
 
 def _regions(cells: np.ndarray):
@@ -90,3 +100,114 @@ def test_diagonal_staircase_is_not_a_strand():
     cells = (cols > rows).astype(int)
     thin = thin_cells(cells)
     assert not thin[2:-2].any()  # only the two sharp tips of the triangles are thin
+
+
+# --------------------------------------------------------------------------- merge judged by the picture
+
+
+def _error_per_cell(cells: np.ndarray, table: np.ndarray) -> RenderError:
+    """Every cell its own colour ``i`` (a row of ``table``: its error in each mix)."""
+    index = np.arange(cells.size).reshape(cells.shape)
+    return RenderError(index, table)
+
+
+def test_look_alike_speck_merges_and_a_star_stays():
+    # Mix 0 (sky) everywhere; a speck of mix 1 whose cells mix 0 renders nearly as
+    # well (quantisation noise), a star of mix 2 that mix 0 would render badly.
+    cells = np.zeros((30, 30), int)
+    cells[3:9, 3:9] = 1  # 36 cells: above min_cells = 25
+    cells[18:24, 18:24] = 2
+    err = np.zeros((cells.size, 3))
+    err[:, 0], err[:, 1], err[:, 2] = 10.0, 30.0, 60.0  # sky cells: mix 0 is best
+    speck = (cells == 1).ravel()
+    err[speck] = (12.0, 9.0, 60.0)  # +3 per cell in the sky's mix
+    star = (cells == 2).ravel()
+    err[star] = (70.0, 50.0, 5.0)  # +65 per cell in the sky's mix
+    rule = {"render_error": _error_per_cell(cells, err), "merge_cells": 100}
+    out, merged = merge_small_regions(cells, 25, max_mean_error=6.0, **rule)
+    assert merged == 1
+    assert not (out == 1).any()  # the speck went
+    assert (out[18:24, 18:24] == 2).all()  # the star stayed
+    # A stricter limit keeps both; without the rule only the minimum applies.
+    out, merged = merge_small_regions(cells, 25, max_mean_error=2.0, **rule)
+    assert merged == 0 and (out == cells).all()
+    out, merged = merge_small_regions(cells, 25)
+    assert merged == 0 and (out == cells).all()
+
+
+def test_merge_takes_the_neighbour_that_renders_the_region_best():
+    cells = np.zeros((20, 30), int)
+    cells[:, 15:] = 2
+    cells[8:14, 10:16] = 1  # borders mix 0 on 5 sides' worth and mix 2 on fewer cells
+    err = np.full((cells.size, 3), 20.0)
+    region = (cells == 1).ravel()
+    err[region] = (15.0, 10.0, 11.0)  # mix 2 renders it better than mix 0
+    out, merged = merge_small_regions(
+        cells, 4, render_error=_error_per_cell(cells, err), merge_cells=100, max_mean_error=6.0
+    )
+    assert merged == 1 and (out[8:14, 10:16] == 2).all()
+
+
+def test_regions_below_the_minimum_merge_whatever_they_cost():
+    cells = np.zeros((20, 20), int)
+    cells[5:8, 5:8] = 1  # 9 cells < 25
+    err = np.zeros((cells.size, 2))
+    err[(cells == 1).ravel()] = (100.0, 0.0)
+    out, merged = merge_small_regions(
+        cells, 25, render_error=_error_per_cell(cells, err), merge_cells=100, max_mean_error=1.0
+    )
+    assert merged == 1 and (out == 0).all()
+
+
+def _night_and_ground() -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """A dark sky with six bright 3 mm² stars beside a noisy two-tone ground (60 mm wide)."""
+    rng = np.random.default_rng(3)
+    rows, cols = 200, 300
+    img = np.zeros((rows, cols, 3), np.float32)
+    img[:, :150] = (0.08, 0.08, 0.14)
+    yy, xx = np.mgrid[:rows, :cols]
+    stars = [(30, 30), (60, 100), (100, 50), (150, 120), (170, 20), (120, 80)]
+    for r, c in stars:
+        img[(yy - r) ** 2 + (xx - c) ** 2 <= 25] = (1.0, 0.97, 0.85)
+    t = np.clip((xx - 150) / 150.0, 0, 1)[..., None]
+    ground = (1 - t) * (0.75, 0.45, 0.25) + t * (0.55, 0.55, 0.3)
+    ground += rng.normal(0, 0.03, ground.shape)
+    img[:, 150:] = np.clip(ground[:, 150:], 0, 1)
+    return img, stars
+
+
+def _count(cells: np.ndarray) -> int:
+    return int(label(cells.astype(int) + 1, background=0, connectivity=1).max())
+
+
+def test_plan_merges_noise_at_a_colour_boundary_and_keeps_the_stars():
+    img, stars = _night_and_ground()
+    image = LoadedImage.from_array(img)
+    plans = {
+        area: make_color_plan(
+            image,
+            settings_from_dict({"placement": {"width_mm": 60}, "image": {"merge_area_mm2": area}}),
+        )
+        for area in (0.0, 30.0)  # 0: only the 1 mm² minimum, as before
+    }
+    before, after = plans[0.0], plans[30.0]
+    assert settings_from_dict({}).image.merge_area_mm2 == 30.0  # the default is the rule
+    ground_before, ground_after = _count(before.cells[:, 150:]), _count(after.cells[:, 150:])
+    assert ground_after <= ground_before / 3, (ground_before, ground_after)
+    assert _count(after.cells) < _count(before.cells)
+    for plan in (before, after):
+        light = np.array([m.lab[0] for m in plan.mixes])[plan.cells]
+        sky = np.median(light[:, :150])
+        for r, c in stars:
+            assert light[r - 2 : r + 3, c - 2 : c + 3].min() > sky + 10, (r, c)
+    # The merges cost the picture nothing measurable.
+    assert after.stats["mean_delta_e00"] <= before.stats["mean_delta_e00"] + 0.2
+
+
+@pytest.mark.parametrize(
+    "field, value", [("merge_area_mm2", -1.0), ("merge_max_error", -0.5), ("merge_max_error", 101)]
+)
+def test_merge_settings_out_of_range_are_refused_by_name(field, value):
+    with pytest.raises(ConfigError) as err:
+        settings_from_dict({"image": {field: value}})
+    assert err.value.field == f"image.{field}"
