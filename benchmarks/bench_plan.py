@@ -83,7 +83,7 @@ from common import (
 )
 
 from octoprint_impression.core import color
-from octoprint_impression.core import colorplan as colorplan_module
+from octoprint_impression.core.colorplan import planner as colorplan_module
 from octoprint_impression.core.colorplan.planner import make_color_plan
 from octoprint_impression.core.config import Settings, settings_from_dict
 from octoprint_impression.core.image import segment
