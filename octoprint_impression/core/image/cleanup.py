@@ -65,17 +65,22 @@ class RenderError:
     index: np.ndarray  # int (rows, cols)
     error: np.ndarray  # float (n_colours, n_mixes)
 
-    def region_sums(self, lab: np.ndarray, n: int) -> np.ndarray:
-        """float ``(n + 1, n_mixes)``: summed error of regions 0..n in each mix."""
+    def region_sums(self, lab: np.ndarray, n: int, which: np.ndarray) -> np.ndarray:
+        """float ``(n + 1, n_mixes)``: summed error in each mix of the regions ``which``.
+
+        ``lab`` labels regions 1..n (0: none); ``which`` is a bool ``(n + 1,)``
+        selection, the other rows stay 0 (the cleanup only asks about small
+        regions, which hold a small share of the cells).
+        """
         flat = lab.ravel()
-        idx = self.index.ravel()
-        painted = (flat > 0) & (idx >= 0)
-        flat, idx = flat[painted], idx[painted]
+        sel = which[flat] & (flat > 0)
+        idx = self.index.ravel()[sel]
+        flat = flat[sel]
+        ok = idx >= 0
+        err = self.error[idx[ok]]
+        flat = flat[ok]
         return np.stack(
-            [
-                np.bincount(flat, weights=self.error[idx, j], minlength=n + 1)
-                for j in range(self.error.shape[1])
-            ],
+            [np.bincount(flat, weights=err[:, j], minlength=n + 1) for j in range(err.shape[1])],
             axis=1,
         )
 
@@ -136,7 +141,9 @@ def merge_small_regions(
     parent = np.arange(n + 1)
     area_l = area.tolist()
     mix_l = mix.tolist()
-    sums = render_error.region_sums(lab, n) if render_error is not None else None
+    # Only regions below the bound are ever judged, and a region below it is
+    # made of regions that were below it from the start: sum only those.
+    sums = None if render_error is None else render_error.region_sums(lab, n, area < bound)
     heap = [(area_l[r], r) for r in small.tolist()]
     heapq.heapify(heap)
     merged = 0
