@@ -37,7 +37,10 @@ def test_an_in_gamut_picture_comes_out_within_a_small_delta_e(intent):
 
 
 def test_perceptual_keeps_the_lightness_order_of_a_grey_ramp():
-    ramp = np.repeat(np.linspace(0.0, 1.0, 120, dtype=np.float32)[None, :, None], 12, axis=0)
+    # 24 mm square: each step of the plan is a region of 60 mm² or more, not one the
+    # cleanup may merge into a look-alike neighbour (image.merge_area_mm2); on a strip
+    # 2.4 mm tall every step is under that bound and the lightest and darkest merge.
+    ramp = np.repeat(np.linspace(0.0, 1.0, 120, dtype=np.float32)[None, :, None], 120, axis=0)
     image = LoadedImage.from_array(np.repeat(ramp, 3, axis=2))
     base = {"placement": {"width_mm": 24}, "image": {"superpixel_size_px": 8}}
     perceptual = make_color_plan(image, settings_from_dict(base))
