@@ -215,6 +215,13 @@ class ImageParams:
     #: The most such a merge may add to the region's mean colour error (ΔE00 with
     #: lightness weighted 2.5×, against what the superpixels aimed at).
     merge_max_error: float = field(default=6.0, metadata=_rng(0, 100))
+    #: Smoothing of the superpixels' mixes (a Potts model, ``core.image.smooth``):
+    #: what one cell edge of border between two mixes costs against the colour
+    #: error (ΔE00 × cells, lightness weighted as the intent does).  A superpixel
+    #: joins its neighbours' mix when that renders it almost as well: less
+    #: speckle, fewer regions, less travel.  0: off.  Not in palette mode
+    #: "distinct".
+    border_cost: float = field(default=25.0, metadata=_rng(0, 1000))
     #: "auto": choose ``k`` mixes from the whole mixing gamut (and the palette's own
     #: mixes); "nearest"/"distinct": k-means clusters mapped onto the palette's mixes.
     palette_mode: str = field(default="auto", metadata={"choices": PALETTE_MODES})

@@ -186,7 +186,10 @@ def test_plan_merges_noise_at_a_colour_boundary_and_keeps_the_stars():
     plans = {
         area: make_color_plan(
             image,
-            settings_from_dict({"placement": {"width_mm": 60}, "image": {"merge_area_mm2": area}}),
+            settings_from_dict(
+                # the smoothing off, to see the merge alone
+                {"placement": {"width_mm": 60}, "image": {"merge_area_mm2": area, "border_cost": 0}}
+            ),
         )
         for area in (0.0, 30.0)  # 0: only the 1 mm² minimum, as before
     }

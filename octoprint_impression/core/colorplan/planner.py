@@ -14,10 +14,12 @@ Stages (each timed in ``stats["times_s"]``; cancel is checked between them):
    mode ``auto`` (the default) ``k`` mixes chosen from the whole gamut
    (:func:`~.image.mapping.choose_mixes`).
 5. **map**: every superpixel to its nearest chosen mix (in ``distinct``, each
-   cluster's own mix); see :func:`assign_superpixels`.
+   cluster's own mix); see :func:`assign_superpixels`.  Then, except in
+   ``distinct``, speckle is smoothed away: colour error against border length
+   (``image.border_cost``, :mod:`core.image.smooth`).
 6. **cleanup**: small regions merged, thin strands removed
    (:mod:`core.image.cleanup`).
-7. **order**: the mix order with least summed ΔE00 (:mod:`core.image.order`).
+7. **order**: the mix order with least summed ΔE00 (:mod:`core.image.color_order`).
 8. **stats**: ``mean_delta_e00`` is the mean CIEDE2000 of every painted cell's
    resampled colour against its mix's colour.  The resampled image is rounded
    to 8-bit sRGB (what a PNG of it would hold); CIELAB and ΔE00 are computed
@@ -25,8 +27,9 @@ Stages (each timed in ``stats["times_s"]``; cancel is checked between them):
    exact for that image and several times cheaper than per cell.
 
 Only mixes that some cell uses appear in ``plan.mixes``.  The same input and
-settings give a byte-identical plan: SLIC seeds on a grid, k-means is seeded
-with ``image.seed`` and every tie is broken by index.
+settings give a byte-identical plan: SLIC seeds on a grid, k-means and the
+smoothing's sweeps are seeded with ``image.seed`` and every tie is broken by
+index.
 """
 
 from __future__ import annotations
@@ -59,6 +62,7 @@ from ..image.mapping import (
 )
 from ..image.quantize import weighted_kmeans
 from ..image.segment import Superpixels, superpixels
+from ..image.smooth import smooth_assignment
 from ..palette import gamut_mixes, palette_colors, plan_mixes
 from ..progress import Progress
 from .model import NO_PAINT, ColorPlan, PlanMix
@@ -399,6 +403,23 @@ def make_color_plan(
     cand_lab = np.array([m.lab for m in candidates]).reshape(-1, 3)
     targets, pmap = intent_targets(sp, cand_lab, opts.intent)
     sp_mix, extra = assign_superpixels(sp, targets, cand_lab, settings, sub)
+    if opts.palette_mode != "distinct" and opts.border_cost > 0:
+        # Speckle along gradients costs the printer a stop per speck and the
+        # eye nothing: trade colour error for border length (core.image.smooth).
+        chosen = np.unique(sp_mix)
+        lw = PERCEPTUAL_LIGHTNESS_WEIGHT if opts.intent == "perceptual" else 0.0
+        smoothed = smooth_assignment(
+            sp.labels,
+            sp.sizes,
+            targets,
+            cand_lab[chosen],
+            np.searchsorted(chosen, sp_mix),
+            opts.border_cost,
+            lightness_weight=lw,
+            seed=opts.seed,
+        )
+        extra["superpixels_smoothed"] = int((chosen[smoothed] != sp_mix).sum())
+        sp_mix = chosen[smoothed]
     n_clusters = extra.pop("clusters")
     if opts.palette_mode == "auto":
         extra["auto_candidates"] = len(candidates)

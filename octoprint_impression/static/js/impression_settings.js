@@ -181,6 +181,14 @@ $(function () {
                     step: 0.1
                 },
                 {
+                    key: "image.border_cost",
+                    label: gettext("Smoothing (border cost)"),
+                    step: 1,
+                    help: gettext(
+                        "Along soft gradients neighbouring superpixels take a neighbour's colour when it renders them almost as well: less speckle, fewer regions, less travel, while stars on a dark sky stay. 0: off."
+                    )
+                },
+                {
                     key: "image.merge_area_mm2",
                     label: gettext("Merge look-alike regions up to"),
                     unit: gettext("mm²"),

@@ -1,0 +1,135 @@
+"""Smoothing the superpixels' mixes: colour error against border length (a Potts model).
+
+Each superpixel first takes its nearest chosen mix.  Along a gentle gradient
+neighbouring superpixels then fall on either side of the boundary between
+two mixes almost at random, which paints a speckle of small regions: each
+one a tour stop, a retraction and a wipe for the printer, and, at the scale
+of a line, no detail for the eye.  So the assignment is chosen to minimise
+
+    sum over superpixels of  size × d(target, mix)  +  border_cost × border
+
+where ``d`` is the planner's colour distance (ΔE00, lightness weighted by the
+perceptual intent) and ``border`` counts the cell edges between superpixels
+of different mixes.  A superpixel whose own mix renders it much better than
+its neighbours' (a star on a dark sky: d differs by 50 or more) keeps it; one
+that its neighbours' mix renders nearly as well (a difference of a few ΔE00)
+joins them.
+
+The minimum is searched by iterated conditional modes (Besag 1986): every
+superpixel in turn takes the mix that is cheapest given its neighbours'.
+Half of the superpixels, drawn with the plan's seed, move per sweep, so two
+neighbours do not swap mixes back and forth; sweeps stop when nothing
+changes or after :data:`MAX_SWEEPS`.  Each sweep is one sparse product.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import sparse
+
+from .mapping import distance
+
+__all__ = ["MAX_SWEEPS", "border_matrix", "smooth_assignment"]
+
+#: Upper bound on the sweeps (measured: photographs settle within 6-8).
+MAX_SWEEPS = 12
+
+
+def border_matrix(labels: np.ndarray, n: int) -> sparse.csr_matrix:
+    """Shared border of every pair of superpixels, in cell edges (symmetric, n × n).
+
+    ``labels`` is 0..n-1 per cell, or -1 off the paint (no border there).
+    """
+    rows, cols = [], []
+    for a, b in ((labels[:, :-1], labels[:, 1:]), (labels[:-1, :], labels[1:, :])):
+        m = (a != b) & (a >= 0) & (b >= 0)
+        rows.append(a[m])
+        cols.append(b[m])
+    r = np.concatenate(rows).astype(np.int64)
+    c = np.concatenate(cols).astype(np.int64)
+    w = sparse.coo_matrix((np.ones(len(r)), (r, c)), shape=(n, n)).tocsr()
+    return (w + w.T).tocsr()
+
+
+def smooth_assignment(
+    labels: np.ndarray,
+    sizes: np.ndarray,
+    targets_lab: np.ndarray,
+    mixes_lab: np.ndarray,
+    assigned: np.ndarray,
+    border_cost: float,
+    *,
+    lightness_weight: float = 0.0,
+    seed: int = 0,
+) -> np.ndarray:
+    """Reassign superpixels among the given mixes to trade colour error for shorter borders.
+
+    Parameters
+    ----------
+    labels
+        int (rows, cols): superpixel per cell, -1 off the paint.
+    sizes
+        (n,) cells per superpixel.
+    targets_lab
+        (n, 3) CIELAB colour each superpixel should get (the intent's target).
+    mixes_lab
+        (k, 3) CIELAB of the mixes to choose among.
+    assigned
+        (n,) index into ``mixes_lab``: the starting assignment (nearest mix).
+    border_cost
+        What one cell edge of border between two mixes costs, in the unit of
+        the colour term (distance × cells); 0 returns ``assigned``.
+    lightness_weight
+        Passed to :func:`~.mapping.distance`.
+    seed
+        Draws which half of the superpixels move in each sweep.
+
+    Returns
+    -------
+    numpy.ndarray
+        (n,) int64 index into ``mixes_lab``.
+
+    Examples
+    --------
+    A grey superpixel between two dark ones takes their mix once its border
+    costs more than the colour error it saves:
+
+    >>> import numpy as np
+    >>> labels = np.repeat(np.arange(3), 4)[None, :].repeat(4, axis=0)  # 3 strips
+    >>> lab = np.array([[20.0, 0, 0], [45.0, 0, 0], [20.0, 0, 0]])
+    >>> mixes = np.array([[20.0, 0, 0], [50.0, 0, 0]])
+    >>> start = np.array([0, 1, 0])
+    >>> smooth_assignment(labels, np.full(3, 16), lab, mixes, start, 0.0).tolist()
+    [0, 1, 0]
+    >>> smooth_assignment(labels, np.full(3, 16), lab, mixes, start, 40.0).tolist()
+    [0, 0, 0]
+    """
+    out = np.asarray(assigned, np.int64).copy()
+    n, k = len(out), len(mixes_lab)
+    if border_cost <= 0 or n < 2 or k < 2:
+        return out
+    unary = (
+        distance(
+            np.asarray(targets_lab, float)[:, None, :],
+            np.asarray(mixes_lab, float)[None, :, :],
+            lightness_weight,
+        )
+        * np.asarray(sizes, float)[:, None]
+    )
+    w = border_matrix(labels, n)
+    degree = np.asarray(w.sum(axis=1)).ravel()
+    rng = np.random.default_rng(seed)
+    ids = np.arange(n)
+    for _ in range(MAX_SWEEPS):
+        onehot = sparse.csr_matrix((np.ones(n), (ids, out)), shape=(n, k))
+        shared = (w @ onehot).toarray()  # border with neighbours of each mix
+        cost = unary + border_cost * (degree[:, None] - shared)
+        best = np.argmin(cost, axis=1)
+        move = (rng.random(n) < 0.5) & (best != out)
+        if not move.any():
+            # Nothing moved in this half: settled if the other half agrees.
+            if np.array_equal(best, out):
+                break
+            continue
+        out[move] = best[move]
+    return out
