@@ -42,27 +42,32 @@ PYTEST=(-q -x -p no:cacheprovider -m "not browser" --timeout=300)
 read -r -a extra <<<"${VERSION_PYTEST_ARGS:-}"
 PYTEST+=("${extra[@]}")
 
-names=() cmds=()
-add() { names+=("$1"); cmds+=("$2"); }
+# add NAME COMMAND COST: COST ranks the runs (core 3, OctoPrint start + slice 2, smoke 1) so the
+# longest start first and the short ones fill the gaps: with two at a time, the last run
+# to start is a short one (about 30 s less than in the order they are listed).
+names=() cmds=() costs=()
+add() { names+=("$1"); cmds+=("$2"); costs+=("$3"); }
 q() { printf '%q ' "$@"; }
 
 lb=$VENV/lower-bounds/bin/python
 add "lower bounds (Python 3.9, constraints/lower-bounds.txt): core" \
-    "$(q "$lb" -m pytest "${PYTEST[@]}" "${CORE[@]}")"
+    "$(q "$lb" -m pytest "${PYTEST[@]}" "${CORE[@]}")" 3
 add "lower bounds (Python 3.9, OctoPrint 1.11.0): OctoPrint start + REST slice" \
-    "$(q "$lb" -m pytest "${PYTEST[@]}" "${SERVER[@]}")"
+    "$(q "$lb" -m pytest "${PYTEST[@]}" "${SERVER[@]}")" 2
 versions=("$@")
 for i in "${!versions[@]}"; do
     v=${versions[$i]}
     py=$VENV/py$v/bin/python
     if [ "$i" = 0 ] || [ "$i" = $((${#versions[@]} - 1)) ]; then
-        add "Python $v: core" "$(q "$py" -m pytest "${PYTEST[@]}" "${CORE[@]}")"
-        add "Python $v: OctoPrint start + REST slice" "$(q "$py" -m pytest "${PYTEST[@]}" "${SERVER[@]}")"
+        add "Python $v: core" "$(q "$py" -m pytest "${PYTEST[@]}" "${CORE[@]}")" 3
+        add "Python $v: OctoPrint start + REST slice" \
+            "$(q "$py" -m pytest "${PYTEST[@]}" "${SERVER[@]}")" 2
     else
         # The Pythons between the oldest and the newest: a smoke run (every module of the
         # package imported, whole jobs through the pipeline and the CLI, OctoPrint's analysis
         # of them); breakage that only they would show is unlikely.
-        add "Python $v: smoke" "$(q "$py" -c "$IMPORT_ALL") && $(q "$py" -m pytest "${PYTEST[@]}" "${SMOKE[@]}")"
+        add "Python $v: smoke" \
+            "$(q "$py" -c "$IMPORT_ALL") && $(q "$py" -m pytest "${PYTEST[@]}" "${SMOKE[@]}")" 1
     fi
 done
 
@@ -85,8 +90,12 @@ report() {  # report INDEX RC
 echo ">> version runs (${#names[@]}, $JOBS at a time; logs in $LOGS/)"
 declare -A index_of=()
 next=0 running=0
+order=()  # indices into names, costliest first (stable within a cost)
+for c in 3 2 1; do
+    for i in "${!names[@]}"; do [ "${costs[$i]}" = "$c" ] && order+=("$i"); done
+done
 launch() {
-    local i=$next slug
+    local i=${order[$next]} slug
     next=$((next + 1))
     slug=$(echo "${names[$i]}" | tr -c 'A-Za-z0-9.\n' '-' | tr -s '-' | cut -c1-60)
     logs[$i]=$LOGS/${slug%-}.log

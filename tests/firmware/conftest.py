@@ -4,7 +4,8 @@
 ``~/.cache/impression/marlin-<hash of source + build.sh>/`` (``IMPRESSION_MARLIN_CACHE``
 overrides the parent directory) or reuses that build; where the firmware source is absent
 (a user's own checkout) every test here skips with a one-line reason.  ``marlin`` (session)
-is one running Marlin on pipes shared by the streaming tests: it boots with quick heater
+is one running Marlin shared by every test here (on pipes for the streaming tests, on a pty
+for OctoPrint's: ``harness.marlin.PtyBridge``): it boots with quick heater
 gains (:data:`harness.marlin.SIM_HOTEND_PID`) and starts heating to the jobs' temperature at
 once, each test keeps the nozzle hot after its job (so the next job's ``M109`` waits only
 Marlin's residency time), and reads the stepper counts before and after its job (counts are

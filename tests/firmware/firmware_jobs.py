@@ -30,7 +30,9 @@ SMALL = {
         "prime_line": False,
     },
 }
-WIDTH_MM = {"squares": 12.0, "photo": 10.0}
+#: Small enough to print in seconds, large enough that every mix of the image survives
+#: cleanup (squares: all six at 8 mm; the photograph keeps six mixes at 10 mm, five at 8).
+WIDTH_MM = {"squares": 8.0, "photo": 10.0}
 
 _E_WORD = re.compile(r"\bE(-?\d+(?:\.\d+)?)")
 #: The lines that choose a mix, in every Marlin dialect.

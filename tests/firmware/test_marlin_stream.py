@@ -104,6 +104,8 @@ def test_every_stepper_moves_what_the_writer_says(
         width_mm=WIDTH_MM[image],
     )
     assert job.stats.switches >= 2, "a job of one mix would not test mixing"
+    if image == "squares":
+        assert job.stats.switches >= 5, "each of the six squares in its own mix"
     moved, complaints = stream_and_count(marlin, job)
     assert not complaints, "\n".join(complaints)
     assert_steppers_match(moved, job)

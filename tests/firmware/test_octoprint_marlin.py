@@ -1,7 +1,8 @@
 """OctoPrint's own serial layer driving real Marlin through a pseudo-terminal.
 
 A dedicated OctoPrint (fresh basedir, default printer profile: one extruder, tool sanity
-check on) connects to Marlin on a pty (``serial.additionalPorts``) and prints small paintings
+check on) connects to the session's Marlin (conftest ``marlin``, already hot when the
+streaming tests ran first) on a pty (``serial.additionalPorts``) and prints small paintings
 sliced by the plugin.  What counts is what the firmware got and did: every mix command of
 the file in OctoPrint's serial log and in the bytes Marlin received, none suppressed, and
 each mixing stepper's steps equal to the per-inlet figure of OctoPrint's analysis.
@@ -19,7 +20,7 @@ import pytest
 from firmware_jobs import MIX_LINE, NOZZLE_TEMP_C, net_e_mm, photograph
 
 from harness import OctoPrintServer
-from harness.marlin import E_STEPS_PER_MM, PtyBridge
+from harness.marlin import E_STEPS_PER_MM, Marlin, PtyBridge
 from harness.server_helpers import slicing_outcome
 
 #: A tiny one-layer painting without bed heating (see firmware_jobs.SMALL).
@@ -35,11 +36,11 @@ _SUPPRESSED = re.compile(r"Suppressed command|Not (?:queuing|sending) T\d+")
 
 @pytest.fixture(scope="module")
 def rig(
-    marlin_binary: Path, tmp_path_factory: pytest.TempPathFactory
+    marlin: Marlin, tmp_path_factory: pytest.TempPathFactory
 ) -> Iterator[tuple[OctoPrintServer, PtyBridge]]:
-    """Marlin on a pty and an OctoPrint connected to it with the default printer profile."""
-    bridge = PtyBridge(marlin_binary, tmp_path_factory.mktemp("marlin-pty"), speed=3.0)
+    """The session's Marlin on a pty and an OctoPrint connected to it (default profile)."""
     server = OctoPrintServer(tmp_path_factory.mktemp("octoprint-marlin"))
+    bridge = PtyBridge(marlin, tmp_path_factory.mktemp("marlin-pty"))
     try:
         server.start()
         r = server.api(
