@@ -3,6 +3,7 @@
 Usage::
 
     .venv/bin/python benchmarks/bench_toolpath.py             # 1 run each, 80 mm photographs
+    .venv/bin/python benchmarks/bench_toolpath.py --width 0   # the default size: fit the bed
     .venv/bin/python benchmarks/bench_toolpath.py --runs 3 --width 50
     .venv/bin/python benchmarks/bench_toolpath.py --json out.json
 
@@ -224,7 +225,9 @@ def stacking(text: str, tol_mm: float) -> float:
 def run_case(label: str, rgb: np.ndarray, width: float, mode: str | None, runs: int) -> list[dict]:
     image = LoadedImage.from_array(rgb)
     img = {} if mode is None else {"palette_mode": mode}
-    base = settings_from_dict({"placement": {"width_mm": width}, "image": img})
+    # Width 0: no width, the default placement (the painting fitted to the bed).
+    place = {"width_mm": width} if width > 0 else {}
+    base = settings_from_dict({"placement": place, "image": img})
     plan = make_color_plan(image, base)
     rows, cols = plan.grid
     lab = np.random.default_rng(0).random((rows, cols, 3))
@@ -237,7 +240,7 @@ def run_case(label: str, rgb: np.ndarray, width: float, mode: str | None, runs: 
     for strategy in ("contour", "walk"):
         s = settings_from_dict(
             {
-                "placement": {"width_mm": width},
+                "placement": place,
                 "image": img,
                 "toolpath": {"strategy": strategy},
             }
@@ -265,7 +268,12 @@ def run_case(label: str, rgb: np.ndarray, width: float, mode: str | None, runs: 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=1)
-    ap.add_argument("--width", type=float, default=80.0, help="photograph width in mm")
+    ap.add_argument(
+        "--width",
+        type=float,
+        default=80.0,
+        help="photograph width in mm; 0: the default placement (fitted to the 200 mm bed: 180 mm)",
+    )
     ap.add_argument("--only", nargs="*", help="case labels to run")
     ap.add_argument("--json", help="also write the figures here")
     args = ap.parse_args(argv)

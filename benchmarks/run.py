@@ -65,7 +65,12 @@ BIG_CASE = ("astronaut 200×200 mm", "astronaut.png", 200)
 #: The per-issue scripts, run with ``--with-issue-benches``.
 ISSUE_BENCHES = [
     ("bench_plan.py", ["--quick"], "Colour plan"),
-    ("bench_toolpath.py", ["--width", "50"], "Toolpaths and G-code against the paper's intent"),
+    (
+        "bench_toolpath.py",
+        ["--width", "0"],
+        "Toolpaths and G-code against the paper's intent, default size (fitted to the bed)",
+    ),
+    ("bench_toolpath.py", ["--width", "80"], "Toolpaths and G-code against the paper's intent"),
     ("bench_convert.py", ["--quick"], "Conversion, contour and walk"),
     ("bench_serial.py", ["--rounds", "2"], "Serial line rate while slicing"),
     ("bench_mixing.py", ["--quick", "--nested-floor"], "Mixing model"),
@@ -551,36 +556,39 @@ def update_readme(path: str, body: str) -> bool:
 
 
 def _only_issue_bench(script: str, out: str) -> int:
-    """Rerun one per-issue script and replace (or append) its section in ``out``."""
+    """Rerun one per-issue script and replace (or append) its sections in ``out``.
+
+    A script listed more than once (with different arguments) runs each time.
+    """
     from octoprint_impression.core.fileio import atomic_output
 
     match = [b for b in ISSUE_BENCHES if b[0] == script]
     if not match:
-        names = ", ".join(b[0] for b in ISSUE_BENCHES)
+        names = ", ".join(dict.fromkeys(b[0] for b in ISSUE_BENCHES))
         sys.stderr.write(f"error: {script} is not one of {names}\n")
         return 2
-    script, script_args, title = match[0]
-    cmd = " ".join([f"benchmarks/{script}", *script_args])
-    run = run_child(["python", os.path.join(HERE, script), *script_args])
-    if run.returncode != 0:
-        sys.stderr.write(f"error: {cmd} failed:\n{run.stderr[-2000:]}\n")
-        return 2
-    heading = f"## {title} (`{cmd}`)"
-    section = f"{heading}\n\n{run.stdout.strip()}\n"
-    text = ""
-    if os.path.exists(out):
-        with open(out, encoding="utf-8") as fh:
-            text = fh.read()
-    if heading in text:
-        head, rest = text.split(heading, 1)
-        nxt = rest.find("\n## ")
-        tail = rest[nxt + 1 :] if nxt >= 0 else ""
-        text = f"{head}{section}" + (f"\n{tail}" if tail else "")
-    else:
-        text = f"{text.rstrip()}\n\n{section}"
-    with atomic_output(out, "w") as fh:
-        fh.write(text)
-    sys.stdout.write(section)
+    for script, script_args, title in match:
+        cmd = " ".join([f"benchmarks/{script}", *script_args])
+        run = run_child(["python", os.path.join(HERE, script), *script_args])
+        if run.returncode != 0:
+            sys.stderr.write(f"error: {cmd} failed:\n{run.stderr[-2000:]}\n")
+            return 2
+        heading = f"## {title} (`{cmd}`)"
+        section = f"{heading}\n\n{run.stdout.strip()}\n"
+        text = ""
+        if os.path.exists(out):
+            with open(out, encoding="utf-8") as fh:
+                text = fh.read()
+        if heading in text:
+            head, rest = text.split(heading, 1)
+            nxt = rest.find("\n## ")
+            tail = rest[nxt + 1 :] if nxt >= 0 else ""
+            text = f"{head}{section}" + (f"\n{tail}" if tail else "")
+        else:
+            text = f"{text.rstrip()}\n\n{section}"
+        with atomic_output(out, "w") as fh:
+            fh.write(text)
+        sys.stdout.write(section)
     return 0
 
 

@@ -242,3 +242,24 @@ def test_constrained_or_opt_moves_paths_only_where_precedence_allows():
     kept = or_opt_constrained(paths, [[], [0], [], []])
     assert kept.index(0) < kept.index(1)
     assert sorted(kept) == [0, 1, 2, 3]
+
+
+def test_a_region_of_two_lobes_is_not_crossed_by_a_travel_from_one_centre_to_the_other():
+    """Two 6 mm lobes 11 mm apart, joined by a 1.2 mm neck (0.2 mm cells).
+
+    Printed outside in, the first lobe ends at its centre; the second lobe's
+    rings are reached by an extruding link over the mix's own lines, not by a
+    travel (and a retraction, a wipe and a seam) across the region.
+    """
+    from octoprint_impression.core.toolpath import contour
+    from octoprint_impression.core.toolpath.path_order import order_items, travel_length
+
+    yy, xx = np.mgrid[0:60, 0:100]
+    mask = (
+        ((yy - 30) ** 2 + (xx - 20) ** 2 < 15**2)
+        | ((yy - 30) ** 2 + (xx - 75) ** 2 < 15**2)
+        | ((abs(yy - 30) < 3) & (xx > 20) & (xx < 75))
+    )
+    paths = order_items(contour.contour_items(mask)[0])
+    assert len(paths) <= 2
+    assert travel_length(paths) < 20  # cells: 4 mm (3 mm links left 13 mm)

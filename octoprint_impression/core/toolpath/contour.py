@@ -54,12 +54,16 @@ __all__ = ["LINK_MAX_CELLS", "SEAM_SHIFT_CELLS", "contour_items", "ring_depth", 
 #: Longest extruding link between chained cells of a ring, in cells (1.5 line widths).
 LINK_MAX_CELLS = 3.0
 
-#: Longest extruding link from one ring to the next, in cells (3 mm), when it
+#: Longest extruding link from one ring to the next, in cells (8 mm), when it
 #: stays on the mix's own cells.  A region's rings then form one path where
 #: they can: each jump between them would be a travel and a retraction (and a
 #: seam); the material a link adds over the lines it crosses is taken back by
-#: the path's flow (one layer per area it stands for, see ``plan``).
-RING_LINK_MAX_CELLS = 15.0
+#: the path's flow (one layer per area it stands for, see ``planner``).  Links
+#: reach from a finished lobe of a region to the next one: measured on the
+#: busy photographs with the default plan, 3 mm left travel at 12.7-13.8 % of
+#: the extruded length, 8 mm 11.0-12.2 %, for link material of 2.7 and 4.9 %
+#: of the extrusion (in the mix's own colour, over its own lines).
+RING_LINK_MAX_CELLS = 40.0
 
 #: How far along its ring a path starts on odd layers, in cells (0.6 mm, 1.5
 #: lines): far enough that a layer's starts, links and retraction points do not
