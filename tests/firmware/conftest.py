@@ -8,8 +8,7 @@ is one running Marlin shared by every test here (on pipes for the streaming test
 for OctoPrint's: ``harness.marlin.PtyBridge``): it boots with quick heater
 gains (:data:`harness.marlin.SIM_HOTEND_PID`) and starts heating to the jobs' temperature at
 once, each test keeps the nozzle hot after its job (so the next job's ``M109`` waits only
-Marlin's residency time), and reads the stepper counts before and after its job (counts are
-exact at MARLIN_SIM_SPEED 3).
+Marlin's residency time), and reads the stepper counts before and after its job.
 """
 
 from __future__ import annotations
@@ -23,8 +22,12 @@ from firmware_jobs import NOZZLE_TEMP_C
 from harness.marlin import Marlin, MarlinUnavailable
 from harness.marlin import marlin_binary as build_marlin
 
-#: Simulated time runs this much faster than wall time; step counts stay exact up to 3.
-SIM_SPEED = 3.0
+#: Simulated time runs this much faster than wall time.  ../shared/firmware/marlin/README.md
+#: says step counts stay exact up to 3 and drift at 10.  Measured on these jobs (all eight,
+#: 2 busy cores): the steppers end within 7 steps of the writer's figure at 3, 5, 6 and 10
+#: alike (a spread from run to run, not growing with the speed), against a tolerance of
+#: ~20 steps; 5 keeps a margin below 10 and runs the jobs in ~2/3 of the time 3 takes.
+SIM_SPEED = 5.0
 
 
 def pytest_configure(config: pytest.Config) -> None:

@@ -30,9 +30,11 @@ SMALL = {
         "prime_line": False,
     },
 }
-#: Small enough to print in seconds, large enough that every mix of the image survives
-#: cleanup (squares: all six at 8 mm; the photograph keeps six mixes at 10 mm, five at 8).
-WIDTH_MM = {"squares": 8.0, "photo": 10.0}
+#: Small enough to print in seconds.  Not smaller: Marlin's steppers end up to ~7 steps
+#: off the writer's figure whatever the job's size (per-move rounding of the mix), and the
+#: tests' 1 % of an inlet is ~20 steps at these widths (~8 at 8 mm squares); the photograph
+#: also keeps six mixes at 10 mm (five at 8).
+WIDTH_MM = {"squares": 12.0, "photo": 10.0}
 
 _E_WORD = re.compile(r"\bE(-?\d+(?:\.\d+)?)")
 #: The lines that choose a mix, in every Marlin dialect.
