@@ -219,8 +219,9 @@ class ImageParams:
     #: what one cell edge of border between two mixes costs against the colour
     #: error (ΔE00 × cells, lightness weighted as the intent does).  A superpixel
     #: joins its neighbours' mix when that renders it almost as well: less
-    #: speckle, fewer regions, less travel.  0: off.  Not in palette mode
-    #: "distinct".
+    #: speckle, fewer regions, less travel.  0: off.  In palette mode "distinct"
+    #: superpixels move between clusters (judged by the clusters' centres) and
+    #: each cluster keeps its own mix.
     border_cost: float = field(default=25.0, metadata=_rng(0, 1000))
     #: "auto": choose ``k`` mixes from the whole mixing gamut (and the palette's own
     #: mixes); "nearest"/"distinct": k-means clusters mapped onto the palette's mixes.

@@ -112,10 +112,10 @@ def test_plan_loses_the_speckle_of_a_gradient_but_not_its_stars():
     assert after.stats["mean_delta_e00"] <= before.stats["mean_delta_e00"] + 0.3
 
 
-def test_distinct_mode_is_not_smoothed():
+def test_distinct_mode_keeps_one_mix_per_cluster_when_smoothed():
     img, _ = _sky_and_dunes()
     image = LoadedImage.from_array(img)
-    cells = [
+    plans = [
         make_color_plan(
             image,
             settings_from_dict(
@@ -124,10 +124,13 @@ def test_distinct_mode_is_not_smoothed():
                     "image": {"palette_mode": "distinct", "border_cost": cost},
                 }
             ),
-        ).cells
+        )
         for cost in (0.0, 25.0)
     ]
-    assert np.array_equal(cells[0], cells[1])
+    # The same mixes (one per cluster, all different), in fewer regions.
+    assert [m.name for m in plans[0].mixes] == [m.name for m in plans[1].mixes]
+    assert len({m.name for m in plans[1].mixes}) == len(plans[1].mixes)
+    assert _count(plans[1].cells) < _count(plans[0].cells)
 
 
 @pytest.mark.parametrize("value", [-1.0, 1001.0])

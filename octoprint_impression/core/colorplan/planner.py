@@ -14,9 +14,10 @@ Stages (each timed in ``stats["times_s"]``; cancel is checked between them):
    mode ``auto`` (the default) ``k`` mixes chosen from the whole gamut
    (:func:`~.image.mapping.choose_mixes`).
 5. **map**: every superpixel to its nearest chosen mix (in ``distinct``, each
-   cluster's own mix); see :func:`assign_superpixels`.  Then, except in
-   ``distinct``, speckle is smoothed away: colour error against border length
-   (``image.border_cost``, :mod:`core.image.smooth`).
+   cluster's own mix); see :func:`assign_superpixels`.  Then speckle is
+   smoothed away: colour error against border length (``image.border_cost``,
+   :mod:`core.image.smooth`; in ``distinct`` superpixels move between clusters
+   and each cluster keeps its mix).
 6. **cleanup**: small regions merged, thin strands removed
    (:mod:`core.image.cleanup`).
 7. **order**: the mix order with least summed ΔE00 (:mod:`core.image.color_order`).
@@ -403,22 +404,33 @@ def make_color_plan(
     cand_lab = np.array([m.lab for m in candidates]).reshape(-1, 3)
     targets, pmap = intent_targets(sp, cand_lab, opts.intent)
     sp_mix, extra = assign_superpixels(sp, targets, cand_lab, settings, sub)
-    if opts.palette_mode != "distinct" and opts.border_cost > 0:
+    if opts.border_cost > 0:
         # Speckle along gradients costs the printer a stop per speck and the
         # eye nothing: trade colour error for border length (core.image.smooth).
         chosen = np.unique(sp_mix)
+        current = np.searchsorted(chosen, sp_mix)
+        if opts.palette_mode == "distinct":
+            # One mix per cluster, deliberately not the nearest: superpixels
+            # move between clusters, judged by the clusters' own centres (the
+            # weighted mean of their targets), and keep their cluster's mix.
+            w = sp.sizes.astype(float)
+            sums = np.zeros((len(chosen), 3))
+            np.add.at(sums, current, targets * w[:, None])
+            centres = sums / np.maximum(np.bincount(current, w, len(chosen)), 1e-9)[:, None]
+        else:
+            centres = cand_lab[chosen]
         lw = PERCEPTUAL_LIGHTNESS_WEIGHT if opts.intent == "perceptual" else 0.0
         smoothed = smooth_assignment(
             sp.labels,
             sp.sizes,
             targets,
-            cand_lab[chosen],
-            np.searchsorted(chosen, sp_mix),
+            centres,
+            current,
             opts.border_cost,
             lightness_weight=lw,
             seed=opts.seed,
         )
-        extra["superpixels_smoothed"] = int((chosen[smoothed] != sp_mix).sum())
+        extra["superpixels_smoothed"] = int((smoothed != current).sum())
         sp_mix = chosen[smoothed]
     n_clusters = extra.pop("clusters")
     if opts.palette_mode == "auto":

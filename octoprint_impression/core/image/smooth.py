@@ -73,7 +73,8 @@ def smooth_assignment(
     targets_lab
         (n, 3) CIELAB colour each superpixel should get (the intent's target).
     mixes_lab
-        (k, 3) CIELAB of the mixes to choose among.
+        (k, 3) CIELAB of the mixes to choose among (or of cluster centres,
+        for palette mode "distinct", whose clusters keep their own mixes).
     assigned
         (n,) index into ``mixes_lab``: the starting assignment (nearest mix).
     border_cost
