@@ -217,7 +217,7 @@ class ImageParams:
     merge_max_error: float = field(default=6.0, metadata=_rng(0, 100))
     #: Smoothing of the superpixels' mixes (a Potts model, ``core.image.smooth``):
     #: what one cell edge of border between two mixes costs against the colour
-    #: error (ΔE00 × cells, lightness weighted as the intent does).  A superpixel
+    #: error (ΔE00 × cells, lightness weighted 2.5× in either intent).  A superpixel
     #: joins its neighbours' mix when that renders it almost as well: less
     #: speckle, fewer regions, less travel.  0: off.  In palette mode "distinct"
     #: superpixels move between clusters (judged by the clusters' centres) and

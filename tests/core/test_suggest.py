@@ -42,7 +42,8 @@ def test_perceptual_keeps_the_lightness_order_of_a_grey_ramp():
     # 2.4 mm tall every step is under that bound and the lightest and darkest merge.
     ramp = np.repeat(np.linspace(0.0, 1.0, 120, dtype=np.float32)[None, :, None], 120, axis=0)
     image = LoadedImage.from_array(np.repeat(ramp, 3, axis=2))
-    base = {"placement": {"width_mm": 24}, "image": {"superpixel_size_px": 8}}
+    # The smoothing off: this is about the intents, not the cleanup of their plans.
+    base = {"placement": {"width_mm": 24}, "image": {"superpixel_size_px": 8, "border_cost": 0}}
     perceptual = make_color_plan(image, settings_from_dict(base))
     colorimetric = make_color_plan(
         image, settings_from_dict({**base, "image": {**base["image"], "intent": "colorimetric"}})

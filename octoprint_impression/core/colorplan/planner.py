@@ -419,7 +419,9 @@ def make_color_plan(
             centres = sums / np.maximum(np.bincount(current, w, len(chosen)), 1e-9)[:, None]
         else:
             centres = cand_lab[chosen]
-        lw = PERCEPTUAL_LIGHTNESS_WEIGHT if opts.intent == "perceptual" else 0.0
+        # Lightness weighted in either intent (as the look-alike merge is):
+        # plain ΔE00 let the smoothing take the Hubble field's stars under the
+        # colorimetric intent (print lightness r 0.47 -> 0.17; weighted 0.84).
         smoothed = smooth_assignment(
             sp.labels,
             sp.sizes,
@@ -427,7 +429,7 @@ def make_color_plan(
             centres,
             current,
             opts.border_cost,
-            lightness_weight=lw,
+            lightness_weight=PERCEPTUAL_LIGHTNESS_WEIGHT,
             seed=opts.seed,
         )
         extra["superpixels_smoothed"] = int((smoothed != current).sum())
