@@ -414,6 +414,8 @@ class PtyBridge:
         with contextlib.suppress(Exception):
             if self.marlin.proc.poll() is None:
                 self.marlin.sync()
+                # OctoPrint turned on temperature auto-reports; the pipes need none.
+                self.marlin.send("M155 S0")
         for fd in (self.master, self._slave):
             with contextlib.suppress(OSError):
                 os.close(fd)
