@@ -1,7 +1,7 @@
 """Small real jobs for the firmware tests: the paper's six squares and a photograph.
 
 Both are written by the plugin's own pipeline (:func:`convert`) into tiny one-layer paintings
-so that real Marlin prints each in seconds at MARLIN_SIM_SPEED 3.
+so that real Marlin prints each in seconds at the tests' MARLIN_SIM_SPEED (conftest.SIM_SPEED).
 """
 
 from __future__ import annotations
