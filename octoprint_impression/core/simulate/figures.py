@@ -106,7 +106,9 @@ def job_figures(sim: Simulation, piece_length_mm: np.ndarray) -> dict[str, Any]:
     csum = np.concatenate([[0.0], np.cumsum(np.where(travel, xy, 0.0))])
     for s, t in zip(starts.tolist(), stops.tolist()):
         dist = csum[t] - csum[s]
-        if dist > p.long_travel_mm:
+        # A hop of exactly the limit (a walk's 5 steps of 0.4 mm) is not over
+        # it: the float sum of its moves may exceed it by 1e-15.
+        if dist > p.long_travel_mm + 1e-6:
             long_travels += 1
             if retracted_before[s] < 0.05:
                 long_unretracted += 1
