@@ -12,6 +12,7 @@ from octoprint_impression.core.config import settings_from_dict
 from octoprint_impression.core.errors import ConfigError
 from octoprint_impression.core.image.cleanup import (
     RenderError,
+    fold_small_mixes,
     merge_small_regions,
     remove_strands,
     thin_cells,
@@ -214,3 +215,38 @@ def test_merge_settings_out_of_range_are_refused_by_name(field, value):
     with pytest.raises(ConfigError) as err:
         settings_from_dict({"image": {field: value}})
     assert err.value.field == f"image.{field}"
+
+
+def test_a_mix_too_small_to_hold_its_switch_is_folded_into_its_neighbours():
+    cells = np.zeros((40, 60), int)
+    cells[:, 30:] = 1
+    cells[10:14, 5:9] = 2  # 16 cells of mix 2 inside mix 0 ...
+    cells[20:23, 40:43] = 2  # ... and 9 inside mix 1: 25 in all
+    cells[30:36, 50:56] = 3  # 36 cells of mix 3
+    out, folded = fold_small_mixes(cells, 30)
+    assert folded == [2]
+    assert (out[10:14, 5:9] == 0).all() and (out[20:23, 40:43] == 1).all()
+    assert (out[30:36, 50:56] == 3).all()  # big enough: stays
+    assert (out[cells != 2] == cells[cells != 2]).all()
+    # A painting of tiny mixes only keeps its largest.
+    out, folded = fold_small_mixes(cells[28:38, 48:58], 1000)
+    assert set(np.unique(out[out >= 0])) == {1}  # 64 cells against mix 3's 36
+
+
+def test_the_plan_drops_a_mix_that_would_paint_almost_nothing():
+    # The paper's six on the astronaut: the smoothing leaves magenta a few
+    # specks (under 4 mm²), too little to hold the switch-ahead into the
+    # next mix, so the plan prints without it.
+    from skimage import data
+
+    image = LoadedImage.from_array(data.astronaut()[..., :3].astype(np.float32) / 255.0)
+    settings = settings_from_dict(
+        {
+            "placement": {"width_mm": 100},
+            "image": {"palette_mode": "nearest", "intent": "colorimetric"},
+        }
+    )
+    plan = make_color_plan(image, settings)
+    areas = plan.stats["area_mm2"]
+    assert min(areas.values()) >= 4.0, areas
+    assert plan.stats.get("mixes_folded") == ["M"]

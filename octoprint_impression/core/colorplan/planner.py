@@ -48,7 +48,7 @@ from PIL import Image
 from .. import color
 from ..config import Settings
 from ..errors import NothingToPrint
-from ..image.cleanup import RenderError, merge_small_regions, remove_strands
+from ..image.cleanup import RenderError, fold_small_mixes, merge_small_regions, remove_strands
 from ..image.color_order import color_order
 from ..image.grid import GridSpec, grid_spec, resample
 from ..image.io import LoadedImage, load_image
@@ -469,6 +469,15 @@ def make_color_plan(
     # (this creates no new strands: a merged region is made of 2×2 blocks).
     cells, merged_again = merge_small_regions(cells, min_cells, sub.sub(0.8, 1.0), **rule)
     merged += merged_again
+    # A mix must at least hold the switch-ahead into the next one: the points
+    # commanded ahead, as painted area (a contour point is one cell long and a
+    # line, two cells, wide).
+    sa = settings.switch_ahead
+    # With the cleanup off (image.min_area_mm2 0) every speck stays, so do these.
+    hold_cells = (sa.points_single + sa.points_mixed) * 2 if min_cells > 1 else 0
+    cells, folded = fold_small_mixes(cells, hold_cells)
+    if folded:
+        extra["mixes_folded"] = [candidates[int(in_use[m])].name for m in folded]
     cells = np.where(cells >= 0, in_use[np.maximum(cells, 0)], NO_PAINT)
     stages.stop()
 

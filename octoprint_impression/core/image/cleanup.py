@@ -26,12 +26,13 @@ import heapq
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import ndimage
 from skimage.measure import label as cc_label
 
 from ..colorplan.model import NO_PAINT
 from ..progress import Progress
 
-__all__ = ["RenderError", "merge_small_regions", "remove_strands", "thin_cells"]
+__all__ = ["RenderError", "fold_small_mixes", "merge_small_regions", "remove_strands", "thin_cells"]
 
 
 def _adjacency(lab: np.ndarray, n: int) -> list[dict[int, int]]:
@@ -272,3 +273,40 @@ def remove_strands(cells: np.ndarray, passes: int = 3) -> tuple[np.ndarray, np.n
     excluded = thin_cells(out)
     out[excluded] = NO_PAINT
     return out, excluded
+
+
+def fold_small_mixes(cells: np.ndarray, min_cells: int) -> tuple[np.ndarray, list[int]]:
+    """Give the cells of every mix that paints fewer than ``min_cells`` in all to their nearest other mix.
+
+    Every mix costs two switches per layer; one that paints almost nothing
+    cannot even hold the switch-ahead into the next (its material would land
+    in the next mix's area), so its few cells take the mix of the nearest
+    cell of another mix (Euclidean, :func:`scipy.ndimage.distance_transform_edt`).
+
+    Parameters
+    ----------
+    cells
+        int ``(rows, cols)`` mix index per cell, :data:`NO_PAINT` for none.
+    min_cells
+        A mix with fewer cells than this is folded.
+
+    Returns
+    -------
+    cells, folded
+        The new grid and the mixes folded away.  With every mix below the
+        bound (a tiny painting) the largest one stays.
+    """
+    painted = cells >= 0
+    if not painted.any():
+        return cells.copy(), []
+    mixes, counts = np.unique(cells[painted], return_counts=True)
+    small = mixes[counts < min_cells]
+    if small.size == len(mixes):
+        small = small[small != mixes[np.argmax(counts)]]
+    if small.size == 0:
+        return cells.copy(), []
+    fold = np.isin(cells, small)
+    _, (ir, ic) = ndimage.distance_transform_edt(fold | ~painted, return_indices=True)
+    out = cells.copy()
+    out[fold] = cells[ir[fold], ic[fold]]
+    return out, [int(m) for m in small]
