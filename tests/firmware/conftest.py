@@ -22,12 +22,11 @@ from firmware_jobs import NOZZLE_TEMP_C
 from harness.marlin import Marlin, MarlinUnavailable
 from harness.marlin import marlin_binary as build_marlin
 
-#: Simulated time runs this much faster than wall time.  ../shared/firmware/marlin/README.md
-#: says step counts stay exact up to 3 and drift at 10.  Measured on these jobs (all eight,
-#: 2 busy cores): the steppers end within 7 steps of the writer's figure at 3, 5, 6 and 10
-#: alike (a spread from run to run, not growing with the speed), against a tolerance of
-#: ~20 steps; 5 keeps a margin below 10 and runs the jobs in ~2/3 of the time 3 takes.
-SIM_SPEED = 5.0
+#: Simulated time runs this much faster than wall time (../shared/firmware/marlin/README.md:
+#: step counts exact up to 3).  Not more: at 5 the steppers' counts were as close to the
+#: writer's as at 3 (within 7 steps at 3, 5, 6 and 10), but in one run of three at 5 the
+#: firmware hung mid-print (no ``ok``, no SIM_POS) under a loaded machine.
+SIM_SPEED = 3.0
 
 
 def pytest_configure(config: pytest.Config) -> None:
