@@ -1,7 +1,7 @@
 """Small real jobs for the firmware tests: the paper's six squares and a photograph.
 
 Both are written by the plugin's own pipeline (:func:`convert`) into tiny one-layer paintings
-so that real Marlin prints each in seconds at the tests' MARLIN_SIM_SPEED (conftest.SIM_SPEED).
+so that real Marlin prints each in seconds at MARLIN_SIM_SPEED 3.
 """
 
 from __future__ import annotations
@@ -18,22 +18,12 @@ from octoprint_impression.core.gcode.estimate import GcodeStats
 from octoprint_impression.core.palette import palette_colors
 from octoprint_impression.core.pipeline import convert
 
-#: The jobs' nozzle temperature: above Marlin's EXTRUDE_MINTEMP (170 °C).  The tests keep
-#: the nozzle at it between jobs, so a job's own ``M109`` finds it hot.
-NOZZLE_TEMP_C = 190
-#: A tiny painting: one layer, no prime line (it is one mix, printed slowly), no bed heating.
+#: A tiny painting: one layer, no prime line (it is one mix, printed slowly), a hot end
+#: above Marlin's EXTRUDE_MINTEMP (170 °C) but no bed heating, so the shared firmware
+#: process heats once in a few seconds.
 SMALL = {
-    "print": {
-        "layers": 1,
-        "nozzle_temp_c": NOZZLE_TEMP_C,
-        "bed_temp_c": 0,
-        "prime_line": False,
-    },
+    "print": {"layers": 1, "nozzle_temp_c": 190, "bed_temp_c": 0, "prime_line": False},
 }
-#: Small enough to print in seconds.  Not smaller: Marlin's steppers end up to ~7 steps
-#: off the writer's figure whatever the job's size (per-move rounding of the mix), and the
-#: tests' 1 % of an inlet is ~20 steps at these widths (~8 at 8 mm squares); the photograph
-#: also keeps six mixes at 10 mm (five at 8).
 WIDTH_MM = {"squares": 12.0, "photo": 10.0}
 
 _E_WORD = re.compile(r"\bE(-?\d+(?:\.\d+)?)")

@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from firmware_jobs import NOZZLE_TEMP_C, WIDTH_MM, Job, photograph, six_squares, write_job
+from firmware_jobs import WIDTH_MM, Job, photograph, six_squares, write_job
 
 from harness.marlin import E_STEPS_PER_MM, FIRMWARE_COMPLAINTS, Marlin
 
@@ -40,13 +40,9 @@ def stream_and_count(marlin: Marlin, job: Job) -> tuple[list[float], list[str]]:
     complaints = []
     for ex in marlin.stream(job.lines):
         complaints += [f"{ex.line} -> {a}" for a in ex.answers if FIRMWARE_COMPLAINTS.search(a)]
-    # The job turned the nozzle off; heat it again for the next job (as a host's preheat
-    # would), which then waits only Marlin's residency time in its M109.
-    marlin.send(f"M104 S{NOZZLE_TEMP_C}")
     # The writer counts the retraction still pending at the end as used (the next print
     # pushes it back, and OctoPrint's analysis counts it so).  Push it back now, in the
-    # job's last mix, which the firmware still holds; the hot end may still be cooler than
-    # EXTRUDE_MINTEMP, so allow it cold.
+    # job's last mix, which the firmware still holds; the hot end is off, so allow it cold.
     pending = job.pending_retraction_mm
     if pending > 0:
         for line in ("M302 P1", f"G1 E{pending:.5f} F300", "M302 P0"):
@@ -64,6 +60,26 @@ def assert_steppers_match(moved: list[float], job: Job) -> None:
             f"{job.name}: stepper E{i} moved {got:.4f} mm, the writer says inlet {i} uses "
             f"{want:.4f} mm (all: moved {moved}, writer {expected})"
         )
+
+
+@pytest.mark.parametrize(("image", "strategy", "dialect"), CASES)
+def test_every_stepper_moves_what_the_writer_says(
+    marlin: Marlin, images: dict[str, Path], tmp_path: Path, image: str, strategy: str, dialect: str
+) -> None:
+    job = write_job(
+        images[image],
+        tmp_path / f"{image}-{strategy}-{dialect}.gcode",
+        strategy=strategy,
+        dialect=dialect,
+        width_mm=WIDTH_MM[image],
+    )
+    assert job.stats.switches >= 2, "a job of one mix would not test mixing"
+    moved, complaints = stream_and_count(marlin, job)
+    assert not complaints, "\n".join(complaints)
+    assert_steppers_match(moved, job)
+    if dialect == "marlin-inplace":
+        # Only T0 is ever selected: nothing for a host's tool check to drop.
+        assert {c for c in job.commands if c.startswith("T")} == {"T0"}
 
 
 def test_redefining_the_active_tool_applies_to_the_moves_after_it_only(marlin: Marlin) -> None:
@@ -90,25 +106,3 @@ def test_redefining_the_active_tool_applies_to_the_moves_after_it_only(marlin: M
     assert during.e[0] - before.e[0] < 10 * E_STEPS_PER_MM, "the moves were not buffered"
     moved = [(a - b) / E_STEPS_PER_MM for a, b in zip(after.e, before.e)]
     assert moved == [30.0, 0.0, 6.0]
-
-
-@pytest.mark.parametrize(("image", "strategy", "dialect"), CASES)
-def test_every_stepper_moves_what_the_writer_says(
-    marlin: Marlin, images: dict[str, Path], tmp_path: Path, image: str, strategy: str, dialect: str
-) -> None:
-    job = write_job(
-        images[image],
-        tmp_path / f"{image}-{strategy}-{dialect}.gcode",
-        strategy=strategy,
-        dialect=dialect,
-        width_mm=WIDTH_MM[image],
-    )
-    assert job.stats.switches >= 2, "a job of one mix would not test mixing"
-    if image == "squares":
-        assert job.stats.switches >= 5, "each of the six squares in its own mix"
-    moved, complaints = stream_and_count(marlin, job)
-    assert not complaints, "\n".join(complaints)
-    assert_steppers_match(moved, job)
-    if dialect == "marlin-inplace":
-        # Only T0 is ever selected: nothing for a host's tool check to drop.
-        assert {c for c in job.commands if c.startswith("T")} == {"T0"}

@@ -1,8 +1,7 @@
 """OctoPrint's own serial layer driving real Marlin through a pseudo-terminal.
 
 A dedicated OctoPrint (fresh basedir, default printer profile: one extruder, tool sanity
-check on) connects to the session's Marlin (conftest ``marlin``, already hot when the
-streaming tests ran first) on a pty (``serial.additionalPorts``) and prints small paintings
+check on) connects to Marlin on a pty (``serial.additionalPorts``) and prints small paintings
 sliced by the plugin.  What counts is what the firmware got and did: every mix command of
 the file in OctoPrint's serial log and in the bytes Marlin received, none suppressed, and
 each mixing stepper's steps equal to the per-inlet figure of OctoPrint's analysis.
@@ -17,17 +16,17 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from firmware_jobs import MIX_LINE, NOZZLE_TEMP_C, net_e_mm, photograph
+from firmware_jobs import MIX_LINE, net_e_mm, photograph
 
 from harness import OctoPrintServer
-from harness.marlin import E_STEPS_PER_MM, Marlin, PtyBridge
+from harness.marlin import E_STEPS_PER_MM, PtyBridge
 from harness.server_helpers import slicing_outcome
 
-#: A tiny one-layer painting without bed heating (see firmware_jobs.SMALL).
+#: A tiny one-layer painting with a quick heat-up (see firmware_jobs.SMALL).
 SMALL_PROFILE = {
     "profile.placement.width_mm": 10,
     "profile.print.layers": 1,
-    "profile.print.nozzle_temp_c": NOZZLE_TEMP_C,
+    "profile.print.nozzle_temp_c": 190,
     "profile.print.bed_temp_c": 0,
 }
 _SEND = re.compile(r"Send: (?:N\d+ )?([^*\r\n]+?)(?:\*\d+)?\s*$")
@@ -36,11 +35,11 @@ _SUPPRESSED = re.compile(r"Suppressed command|Not (?:queuing|sending) T\d+")
 
 @pytest.fixture(scope="module")
 def rig(
-    marlin: Marlin, tmp_path_factory: pytest.TempPathFactory
+    marlin_binary: Path, tmp_path_factory: pytest.TempPathFactory
 ) -> Iterator[tuple[OctoPrintServer, PtyBridge]]:
-    """The session's Marlin on a pty and an OctoPrint connected to it (default profile)."""
+    """Marlin on a pty and an OctoPrint connected to it with the default printer profile."""
+    bridge = PtyBridge(marlin_binary, tmp_path_factory.mktemp("marlin-pty"), speed=3.0)
     server = OctoPrintServer(tmp_path_factory.mktemp("octoprint-marlin"))
-    bridge = PtyBridge(marlin, tmp_path_factory.mktemp("marlin-pty"))
     try:
         server.start()
         r = server.api(
@@ -70,24 +69,11 @@ def rig(
         assert state, f"OctoPrint did not get Marlin Operational: {server.printer_state()}\n" + (
             server.log_tail(30)
         )
-        # Heating from cold takes ~30 s of wall time: start it now, while the first test
-        # uploads and slices; the jobs' own M104/M109 then find the nozzle hot.
-        preheat(server)
         yield server, bridge
     finally:
         server.api("POST", "/api/connection", json={"command": "disconnect"})
         server.stop()
         bridge.close()
-
-
-def preheat(server: OctoPrintServer) -> None:
-    """Set the nozzle to the jobs' temperature through OctoPrint (as a user's preheat)."""
-    r = server.api(
-        "POST",
-        "/api/printer/tool",
-        json={"command": "target", "targets": {"tool0": NOZZLE_TEMP_C}},
-    )
-    assert r.status_code == 204, r.text
 
 
 def serial_log(server: OctoPrintServer) -> str:
@@ -136,13 +122,12 @@ def push_back_pending_retraction(
 ) -> None:
     """Feed the retraction the job leaves pending (the per-inlet figures count it as used).
 
-    Waits until Marlin has done it: ``M400`` then an echo of a text new to this call.  The
-    nozzle the job turned off is heated again for the next job (as a host's preheat).
+    Waits until Marlin has done it: ``M400`` then an echo of a text new to this call.
     """
     used_mm = sum(i["length"] for i in analysis["impression"]["inlets"])
     pending = used_mm - net_e_mm(gcode.splitlines())
     token = f"pushed-{uuid.uuid4().hex[:8]}"
-    commands = [f"M104 S{NOZZLE_TEMP_C}", "M400", f"M118 E1 {token}"]
+    commands = ["M400", f"M118 E1 {token}"]
     if pending > 0:
         commands = ["M302 P1", f"G1 E{pending:.5f} F300", "M302 P0", *commands]
     r = server.api("POST", "/api/printer/command", json={"commands": commands})

@@ -10,8 +10,8 @@ once and CI (cold cache) about two minutes.
 :class:`Marlin` runs the program with stdin/stdout as its serial port: :meth:`Marlin.send`
 writes one line and waits for ``ok``, collecting what the firmware answered;
 :meth:`Marlin.steps` sends ``SIGUSR1`` and reads the simulated stepper positions
-(``SIM_POS X:… E0:… E1:… E2:…``) from stderr.  :class:`PtyBridge` hands a running program
-to a pseudo-terminal instead, for OctoPrint's serial layer (and back).
+(``SIM_POS X:… E0:… E1:… E2:…``) from stderr.  :func:`pty_bridge` gives the program a
+pseudo-terminal instead, for OctoPrint's serial layer.
 
 Nothing here imports the plugin: the tests compare what the firmware did with what the
 writer said it asked for.
@@ -33,7 +33,7 @@ import termios
 import threading
 import time
 import tty
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -42,10 +42,8 @@ from .server import REPO_ROOT
 __all__ = [
     "E_STEPS_PER_MM",
     "FIRMWARE_COMPLAINTS",
-    "SIM_HOTEND_PID",
     "Marlin",
     "MarlinUnavailable",
-    "PtyBridge",
     "marlin_binary",
     "marlin_source_dir",
     "pty_bridge",
@@ -60,13 +58,6 @@ FIRMWARE_COMPLAINTS = re.compile(
     r"|Printer halted|Unknown [A-Z]-?code",
     re.IGNORECASE,
 )
-#: Heater gains (``M301``, one of Marlin's EEPROM settings) for the simulator's hot end.  Marlin's stock
-#: gains (22.2/1.08/114, tuned for a real heater block) take 15-30 s of wall time at
-#: MARLIN_SIM_SPEED 3 to settle at a new target on the simulator's first-order thermal model
-#: (build.sh's Heater.cpp patch), so every ``M109`` of a job waited that long; with these a
-#: warm nozzle settles within Marlin's own ``TEMP_RESIDENCY_TIME`` (about 4 s of wall time).
-#: The firmware build and the jobs are unchanged; only how hard the PID loop pushes.
-SIM_HOTEND_PID = "M301 P100 I8 D200"
 _SIM_POS = re.compile(r"SIM_POS X:(-?\d+) Y:(-?\d+) Z:(-?\d+)((?: E\d+:-?\d+)+)")
 
 
@@ -189,10 +180,8 @@ class Marlin:
         )
         self._out: queue.Queue[str] = queue.Queue()
         self._pos: queue.Queue[Steps] = queue.Queue()
-        self.transcript: list[str] = []  # every line the firmware printed on the pipes
+        self.transcript: list[str] = []  # every line the firmware printed
         self.complaints: list[str] = []  # the lines matching FIRMWARE_COMPLAINTS
-        # Where the firmware's output goes instead while a PtyBridge has it.
-        self._sink: Callable[[bytes], None] | None = None
         self._threads = [
             threading.Thread(target=self._read_stdout, daemon=True),
             threading.Thread(target=self._read_stderr, daemon=True),
@@ -205,10 +194,6 @@ class Marlin:
     def _read_stdout(self) -> None:
         assert self.proc.stdout is not None
         for raw in self.proc.stdout:
-            sink = self._sink
-            if sink is not None:
-                sink(raw)
-                continue
             line = raw.decode("utf-8", "replace").rstrip("\r\n")
             self.transcript.append(line)
             if FIRMWARE_COMPLAINTS.search(line):
@@ -260,19 +245,6 @@ class Marlin:
             if not answer.startswith("echo:busy"):
                 ex.answers.append(answer)
 
-    def sync(self, timeout_s: float = 60.0) -> None:
-        """Discard whatever the firmware printed that no :meth:`send` read (a host's answers).
-
-        ``M118`` echoes a text new to this call; everything up to it is dropped, then its
-        own ``ok`` is read, so the next :meth:`send` reads its own answers.
-        """
-        token = f"sync-{time.monotonic_ns()}"
-        assert self.proc.stdin is not None
-        self.proc.stdin.write(f"M118 E1 {token}\n".encode())
-        self.proc.stdin.flush()
-        self.wait_for(re.escape(token), timeout_s)
-        self.wait_for(r"^ok\b", timeout_s)
-
     def stream(self, lines: Iterable[str]) -> list[Exchange]:
         """Send G-code lines one by one (comments and blank lines stripped, as a host does)."""
         out = []
@@ -282,21 +254,16 @@ class Marlin:
                 out.append(self.send(code))
         return out
 
-    def boot(self, timeout_s: float = 60.0, *, tune_heater: bool = True) -> None:
-        """Wait until the firmware answers (it prints ``start`` and its settings at boot).
-
-        With ``tune_heater`` the hot end gets :data:`SIM_HOTEND_PID` (not saved).
-        """
+    def boot(self, timeout_s: float = 60.0) -> None:
+        """Wait until the firmware answers (it prints ``start`` and its settings at boot)."""
         deadline = time.monotonic() + timeout_s
         while True:
             try:
                 self.send("M110 N0", timeout_s=5.0)
-                break
+                return
             except TimeoutError:
                 if time.monotonic() > deadline or self.proc.poll() is not None:
                     raise
-        if tune_heater:
-            self.send(SIM_HOTEND_PID)
 
     def steps(self, timeout_s: float = 10.0) -> Steps:
         """Stepper positions after every queued move has finished (``M400`` then SIGUSR1)."""
@@ -330,27 +297,18 @@ class Marlin:
 
 
 class PtyBridge:
-    """A running :class:`Marlin` handed to a pseudo-terminal that OctoPrint opens as a port.
-
-    While attached, everything the firmware prints goes to the pty (and :attr:`transcript`)
-    instead of :meth:`Marlin.send`'s queue, and everything the host writes goes to the
-    firmware (and :attr:`sent`).  :meth:`close` gives the firmware back to the pipes, in
-    step (see :meth:`Marlin.sync`), so one Marlin process (booted and heated once) serves
-    the streaming tests and OctoPrint's.
+    """Marlin's pipes bridged to a pseudo-terminal that OctoPrint opens as a serial port.
 
     Attributes
     ----------
     port
-        A symlink in ``workdir`` to the pty's slave (``serial.additionalPorts``).
+        A symlink in the run directory to the pty's slave (``serial.additionalPorts``).
     sent
         Every line the host wrote, as the firmware received it.
-    transcript
-        Every line the firmware printed while attached.
     """
 
-    def __init__(self, marlin: Marlin, workdir: Path) -> None:
+    def __init__(self, binary: Path, workdir: Path, speed: float = 3.0) -> None:
         workdir.mkdir(parents=True, exist_ok=True)
-        self.marlin = marlin
         self.master, slave = pty.openpty()
         tty.setraw(slave)
         attrs = termios.tcgetattr(slave)
@@ -362,17 +320,30 @@ class PtyBridge:
         with contextlib.suppress(FileNotFoundError):
             self.port.unlink()
         self.port.symlink_to(self._slave_name)
+        env = dict(os.environ, MARLIN_SIM_SPEED=str(speed))
+        self.proc = subprocess.Popen(
+            [str(binary)],
+            cwd=workdir,
+            env=env,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            bufsize=0,
+        )
         self.sent: list[str] = []
         self.transcript: list[str] = []
+        self._pos: queue.Queue[Steps] = queue.Queue()
         self._stop = threading.Event()
-        marlin.sync()  # nothing of the pipes' conversation may reach the host
-        marlin._sink = self._marlin_to_host
-        self._thread = threading.Thread(target=self._host_to_marlin, daemon=True)
-        self._thread.start()
+        self._threads = [
+            threading.Thread(target=self._host_to_marlin, daemon=True),
+            threading.Thread(target=self._marlin_to_host, daemon=True),
+            threading.Thread(target=self._read_stderr, daemon=True),
+        ]
+        for t in self._threads:
+            t.start()
 
     def _host_to_marlin(self) -> None:
-        stdin = self.marlin.proc.stdin
-        assert stdin is not None
+        assert self.proc.stdin is not None
         pending = b""
         while not self._stop.is_set():
             ready, _, _ = select.select([self.master], [], [], 0.2)
@@ -388,15 +359,25 @@ class PtyBridge:
             for line in lines:
                 self.sent.append(line.decode("utf-8", "replace").rstrip("\r"))
             try:
-                stdin.write(data)
-                stdin.flush()
+                self.proc.stdin.write(data)
+                self.proc.stdin.flush()
             except (BrokenPipeError, ValueError):
                 return
 
-    def _marlin_to_host(self, raw: bytes) -> None:
-        self.transcript.append(raw.decode("utf-8", "replace").rstrip("\r\n"))
-        with contextlib.suppress(OSError):
-            os.write(self.master, raw)
+    def _marlin_to_host(self) -> None:
+        assert self.proc.stdout is not None
+        for raw in self.proc.stdout:
+            self.transcript.append(raw.decode("utf-8", "replace").rstrip("\r\n"))
+            with contextlib.suppress(OSError):
+                os.write(self.master, raw)
+
+    def _read_stderr(self) -> None:
+        assert self.proc.stderr is not None
+        for raw in self.proc.stderr:
+            m = _SIM_POS.search(raw.decode("utf-8", "replace"))
+            if m:
+                e = tuple(int(v.split(":")[1]) for v in m.group(4).split())
+                self._pos.put(Steps(int(m.group(1)), int(m.group(2)), int(m.group(3)), e))
 
     @property
     def complaints(self) -> list[str]:
@@ -404,18 +385,20 @@ class PtyBridge:
 
     def steps(self, timeout_s: float = 10.0) -> Steps:
         """Stepper positions now (call when the printer is idle)."""
-        return self.marlin.steps_now(timeout_s)
+        while not self._pos.empty():
+            self._pos.get_nowait()
+        self.proc.send_signal(signal.SIGUSR1)
+        return self._pos.get(timeout=timeout_s)
 
     def close(self) -> None:
-        """Stop forwarding and give the firmware back to the pipes (it keeps running)."""
         self._stop.set()
-        self._thread.join(timeout=2)
-        self.marlin._sink = None
-        with contextlib.suppress(Exception):
-            if self.marlin.proc.poll() is None:
-                self.marlin.sync()
-                # OctoPrint turned on temperature auto-reports; the pipes need none.
-                self.marlin.send("M155 S0")
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
         for fd in (self.master, self._slave):
             with contextlib.suppress(OSError):
                 os.close(fd)
@@ -425,11 +408,9 @@ class PtyBridge:
 
 @contextlib.contextmanager
 def pty_bridge(binary: Path, workdir: Path, speed: float = 3.0) -> Iterator[PtyBridge]:
-    """A booted Marlin of its own on a :class:`PtyBridge`; both closed afterwards."""
-    with Marlin(binary, workdir, speed=speed) as marlin:
-        marlin.boot()
-        bridge = PtyBridge(marlin, workdir)
-        try:
-            yield bridge
-        finally:
-            bridge.close()
+    """A :class:`PtyBridge` that is closed afterwards."""
+    bridge = PtyBridge(binary, workdir, speed)
+    try:
+        yield bridge
+    finally:
+        bridge.close()
