@@ -48,22 +48,23 @@ sys.path.insert(0, os.path.join(os.path.dirname(HERE), "tests"))
 from bench_plan import _photo, resampled_lab  # noqa: E402
 from common import markdown_table  # noqa: E402
 
-from harness.card_photos import PAPER_HEX, TILT, render_photo  # noqa: E402
+from harness.card_calibration import (  # noqa: E402
+    held_out_mixes,
+    hotend_settings,
+    photographed_card,
+)
 from harness.hotends import TEST_HOTENDS, Hotend, training_hotends  # noqa: E402
 from octoprint_impression.core import color  # noqa: E402
 from octoprint_impression.core.calibration.correction import (  # noqa: E402
     DEFAULT_CALIBRATION,
     ColourModel,
 )
-from octoprint_impression.core.calibration.measure import measure_photo  # noqa: E402
 from octoprint_impression.core.calibration.refit import refit_palette  # noqa: E402
-from octoprint_impression.core.calibration.swatches import card_layout  # noqa: E402
 from octoprint_impression.core.calibration.typed import (  # noqa: E402
-    apply_measurements,
     uncalibrated,
 )
 from octoprint_impression.core.colorplan.planner import make_color_plan  # noqa: E402
-from octoprint_impression.core.config import Inlet, Settings  # noqa: E402
+from octoprint_impression.core.config import Settings  # noqa: E402
 from octoprint_impression.core.image.mapping import choose_mixes  # noqa: E402
 from octoprint_impression.core.palette import colour_model, gamut_mixes  # noqa: E402
 
@@ -71,40 +72,6 @@ CARD_STEP = 0.25
 #: (label, file in skimage's data): a portrait and a close-up, as in the issue.
 PHOTOS = [("astronaut", "astronaut.png"), ("chelsea", "chelsea.png"), ("coffee", "coffee.png")]
 WIDTH_MM = 100.0
-
-
-def _key(ratios) -> tuple[float, ...]:
-    r = np.asarray(ratios, float)
-    return tuple(np.round(r / r.sum(), 6))
-
-
-def hotend_settings(hotend: Hotend) -> Settings:
-    s = Settings()
-    inlets = tuple(Inlet(i.name, h) for i, h in zip(s.palette.inlets, hotend.inlets))
-    return dataclasses.replace(s, palette=dataclasses.replace(s.palette, inlets=inlets))
-
-
-def photographed_card(hotend: Hotend) -> tuple[Settings, np.ndarray, dict, tuple]:
-    settings = hotend_settings(hotend)
-    grid = gamut_mixes(settings.palette, CARD_STEP)
-    layout = card_layout(settings, mixes=grid, square_mm=6)
-    truth = hotend.prints([sq.ratios for sq in layout.squares])
-    photo, _ = render_photo(layout, truth, quad=TILT)
-    result = measure_photo(photo, layout, reference_color=PAPER_HEX)
-    read = color.delta_e00(np.array([sq["lab"] for sq in result.squares]), truth)
-    palette = apply_measurements(settings.palette, result.measured, extra_mixes=grid)
-    return dataclasses.replace(settings, palette=palette), read, result.measured, grid
-
-
-def held_out(settings: Settings, grid) -> np.ndarray:
-    on_card = {_key(m.ratios) for m in grid}
-    return np.array(
-        [
-            m.normalised()
-            for m in gamut_mixes(settings.palette, 0.1)
-            if _key(m.ratios) not in on_card
-        ]
-    )
 
 
 def _stats(d: np.ndarray) -> str:
@@ -115,7 +82,7 @@ def bench_cards(hotends) -> list[tuple[Hotend, Settings]]:
     rows, out = [], []
     for h in hotends:
         calibrated, read, measured, grid = photographed_card(h)
-        held = held_out(calibrated, grid)
+        held = held_out_mixes(calibrated, grid)
         truth = h.prints(held)
         prior = colour_model(uncalibrated(calibrated.palette)).predict_lab(held)
         refit = refit_palette(uncalibrated(calibrated.palette), measured, extra_mixes=grid)

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
-from harness.browser import open_tab, wait_for_ui
+from harness.browser import choose_image, wait_for_ui
 from harness.landscape import landscape_rgb
 from harness.ui_helpers import save_plugin_settings
 from octoprint_impression.core.config import Settings, settings_to_dict
@@ -40,13 +40,7 @@ def test_cmy_landscape_warns_and_one_click_suggests_starter_spools(
     try:
         page.reload()  # the page's settings: the palette and spools just stored
         wait_for_ui(page, octoprint_server)
-        open_tab(page, "tab_plugin_impression")
-        page.wait_for_function(
-            "(name) => Array.from(document.querySelectorAll('#impression_image_select option'))"
-            ".some((o) => o.value === name)",
-            arg=name,
-        )
-        page.select_option("#impression_image_select", name)
+        choose_image(page, name)
         page.fill("#impression_job_width", "40")
         page.click(".impression-preview-button")
         warning = page.locator("#impression_fit_warning")

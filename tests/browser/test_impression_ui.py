@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from harness import screenshot
-from harness.browser import login, open_settings, open_tab, wait_for_ui
+from harness.browser import choose_image, login, open_settings, open_tab, wait_for_ui
 from harness.ui_helpers import docs_screenshot, plugin_settings
 
 SLICE_TIMEOUT_MS = 120_000
@@ -112,13 +112,7 @@ def test_dropped_image_opens_slicing_dialog_with_impression_slices_and_prints(
         assert info and info["type"] == "machinecode", octoprint_server.file_info(gcode)
         assert info["gcodeAnalysis"]["estimatedPrintTime"] > 0
     finally:
-        octoprint_server.api("POST", "/api/job", json={"command": "cancel"})
-        octoprint_server.wait_for(
-            lambda: (
-                not octoprint_server.job_state()["state"].startswith(("Printing", "Cancelling"))
-            ),
-            timeout=60,
-        )
+        octoprint_server.cancel_job()
         octoprint_server.api("POST", "/api/connection", json={"command": "disconnect"})
         octoprint_server.delete_file(gcode)
         octoprint_server.delete_file(name)
@@ -396,13 +390,7 @@ IMAGE_STATS_JS = """
 
 
 def run_preview(page: Any, image: str, width_mm: str = "40", k: str = "4") -> None:
-    open_tab(page, "tab_plugin_impression")
-    page.wait_for_function(
-        "(name) => Array.from(document.querySelectorAll('#impression_image_select option'))"
-        ".some((o) => o.value === name)",
-        arg=image,
-    )
-    page.select_option("#impression_image_select", image)
+    choose_image(page, image)
     page.fill("#impression_job_width", width_mm)
     page.fill("#impression_job_k", k)
     page.dispatch_event("#impression_job_k", "change")
@@ -517,13 +505,7 @@ def test_preview_of_a_corrupt_image_shows_the_reason(
     name = f"broken-{uuid.uuid4().hex[:8]}.png"
     octoprint_server.upload(broken, name=name)
     try:
-        open_tab(page, "tab_plugin_impression")
-        page.wait_for_function(
-            "(name) => Array.from(document.querySelectorAll('#impression_image_select option'))"
-            ".some((o) => o.value === name)",
-            arg=name,
-        )
-        page.select_option("#impression_image_select", name)
+        choose_image(page, name)
         page.click(".impression-preview-button")
         error = page.locator(".impression-error")
         error.wait_for(timeout=PREVIEW_TIMEOUT_MS)
@@ -619,13 +601,7 @@ def test_slice_and_print_from_preview_tab_prints_on_the_virtual_printer(
         page.fill("#impression_gcode_name", gcode)
         assert slice_button.is_disabled()
     finally:
-        octoprint_server.api("POST", "/api/job", json={"command": "cancel"})
-        octoprint_server.wait_for(
-            lambda: (
-                not octoprint_server.job_state()["state"].startswith(("Printing", "Cancelling"))
-            ),
-            timeout=60,
-        )
+        octoprint_server.cancel_job()
         octoprint_server.api("POST", "/api/connection", json={"command": "disconnect"})
         octoprint_server.delete_file("during-" + gcode)
 

@@ -14,7 +14,7 @@ from typing import Any
 
 import pytest
 
-from harness.browser import open_tab, wait_for_ui
+from harness.browser import choose_image, open_tab, wait_for_ui
 from harness.ui_helpers import docs_screenshot, save_plugin_settings
 
 PREVIEW_TIMEOUT_MS = 120_000
@@ -67,13 +67,7 @@ def photo(octoprint_server: Any, tmp_path: Path) -> Any:
 
 
 def _preview(page: Any, image: str, intent: str) -> None:
-    open_tab(page, "tab_plugin_impression")
-    page.wait_for_function(
-        "(name) => Array.from(document.querySelectorAll('#impression_image_select option'))"
-        ".some((o) => o.value === name)",
-        arg=image,
-    )
-    page.select_option("#impression_image_select", image)
+    choose_image(page, image)
     page.fill("#impression_job_width", "50")
     page.dispatch_event("#impression_job_width", "change")
     page.select_option("#impression_job_intent", intent)

@@ -11,7 +11,7 @@ from typing import Any
 import pytest
 
 from harness import screenshot
-from harness.browser import open_tab
+from harness.browser import choose_image
 from harness.server_helpers import photograph
 
 TIMEOUT_MS = 180_000
@@ -53,13 +53,7 @@ def photo_name(octoprint_server: Any, tmp_path: Path) -> Iterator[str]:
 
 
 def _choose(page: Any, name: str, width_mm: str) -> None:
-    open_tab(page, "tab_plugin_impression")
-    page.wait_for_function(
-        "(name) => Array.from(document.querySelectorAll('#impression_image_select option'))"
-        ".some((o) => o.value === name)",
-        arg=name,
-    )
-    page.select_option("#impression_image_select", name)
+    choose_image(page, name)
     page.fill("#impression_job_width", width_mm)
     page.dispatch_event("#impression_job_width", "change")
 

@@ -18,16 +18,13 @@ import sys
 import numpy as np
 import pytest
 
-from harness.card_photos import PAPER_HEX, TILT, render_photo
+from harness.card_calibration import held_out_mixes, photographed_card
 from harness.hotends import TEST_HOTENDS, Hotend
 from octoprint_impression.core import color
-from octoprint_impression.core.calibration.measure import measure_photo
 from octoprint_impression.core.calibration.report import calibration_summary
-from octoprint_impression.core.calibration.swatches import card_layout
 from octoprint_impression.core.calibration.typed import apply_measurements, uncalibrated
 from octoprint_impression.core.colorplan.planner import auto_candidates
 from octoprint_impression.core.config import (
-    Inlet,
     Mix,
     Settings,
     settings_from_dict,
@@ -36,41 +33,16 @@ from octoprint_impression.core.config import (
 from octoprint_impression.core.palette import colour_model, gamut_mixes, palette_colors
 
 
-def _settings(hotend: Hotend) -> Settings:
-    s = Settings()
-    inlets = tuple(Inlet(i.name, h) for i, h in zip(s.palette.inlets, hotend.inlets))
-    return dataclasses.replace(s, palette=dataclasses.replace(s.palette, inlets=inlets))
-
-
-def _key(ratios) -> tuple[float, ...]:
-    r = np.asarray(ratios, float)
-    return tuple(np.round(r / r.sum(), 6))
-
-
 def _photographed_card(hotend: Hotend, step: float = 0.25):
-    """Settings calibrated from a photo of the hotend's gamut card, and the read error."""
-    settings = _settings(hotend)
-    grid = gamut_mixes(settings.palette, step)
-    layout = card_layout(settings, mixes=grid, square_mm=6)
-    truth = hotend.prints([sq.ratios for sq in layout.squares])
-    photo, _ = render_photo(layout, truth, quad=TILT)
-    result = measure_photo(photo, layout, reference_color=PAPER_HEX)
-    read = color.delta_e00(np.array([sq["lab"] for sq in result.squares]), truth)
-    palette = apply_measurements(settings.palette, result.measured, extra_mixes=grid)
-    return dataclasses.replace(settings, palette=palette), read, grid
+    """Settings calibrated from a photo of the hotend's gamut card, the read error, the card."""
+    calibrated, read, _, grid = photographed_card(hotend, step)
+    return calibrated, read, grid
 
 
 @pytest.mark.parametrize("hotend", TEST_HOTENDS, ids=lambda h: h.name)
 def test_one_photographed_card_corrects_the_mixes_between_its_squares(hotend):
     calibrated, read, grid = _photographed_card(hotend)
-    on_card = {_key(m.ratios) for m in grid}
-    held = np.array(
-        [
-            m.normalised()
-            for m in gamut_mixes(calibrated.palette, 0.1)
-            if _key(m.ratios) not in on_card
-        ]
-    )
+    held = held_out_mixes(calibrated, grid)
     assert len(held) == 60  # 66 mixes of the 10 % grid, 6 on the card (shares 0, 50, 100 %)
     truth = hotend.prints(held)
     after = color.delta_e00(colour_model(calibrated.palette).predict_lab(held), truth)

@@ -149,11 +149,7 @@ def test_two_slices_and_a_preview_while_printing(
         # The print went on meanwhile.
         assert server.job_state()["state"].startswith(("Printing", "Operational", "Finishing"))
     finally:
-        server.api("POST", "/api/job", json={"command": "cancel"})
-        server.wait_for(
-            lambda: not server.job_state()["state"].startswith(("Printing", "Cancelling")),
-            timeout=30,
-        )
+        server.cancel_job(timeout_s=30)
     assert job_dirs(server) <= dirs_before
     # At most the warm preview child stays (idle, kept for the next preview).
     extra = server.wait_for(lambda: len(_worker_pids() - workers_before) <= 1 and True, timeout=15)

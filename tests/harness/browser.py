@@ -126,6 +126,17 @@ def open_tab(page: Page, tab_id: str) -> None:
     page.wait_for_selector(f"#{tab_id}", state="visible")
 
 
+def choose_image(page: Page, name: str) -> None:
+    """Open the Impression tab and select the uploaded image ``name`` once its list has it."""
+    open_tab(page, "tab_plugin_impression")
+    page.wait_for_function(
+        "(name) => Array.from(document.querySelectorAll('#impression_image_select option'))"
+        ".some((o) => o.value === name)",
+        arg=name,
+    )
+    page.select_option("#impression_image_select", name)
+
+
 def open_settings(page: Page, section_id: str) -> None:
     """Open the settings dialog on section ``#<section_id>`` (e.g. ``settings_plugin_impression``)."""
     page.click("#navbar_show_settings")

@@ -368,6 +368,14 @@ class OctoPrintServer:
             raise ApiError(response, "200")
         return response.json()
 
+    def cancel_job(self, timeout_s: float = 60.0) -> None:
+        """Cancel the job (if any) and wait until the printer is neither printing nor cancelling."""
+        self.api("POST", "/api/job", json={"command": "cancel"})
+        self.wait_for(
+            lambda: not self.job_state()["state"].startswith(("Printing", "Cancelling")),
+            timeout=timeout_s,
+        )
+
     @staticmethod
     def wait_for(
         predicate: Callable[[], T],

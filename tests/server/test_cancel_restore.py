@@ -43,12 +43,8 @@ def serial_logged(octoprint_server: OctoPrintServer) -> Iterator[OctoPrintServer
     try:
         yield server
     finally:
-        server.api("POST", "/api/job", json={"command": "cancel"})
+        server.cancel_job()
         server.api("POST", "/api/settings", json={"serial": {"log": False}})
-        server.wait_for(
-            lambda: not server.job_state()["state"].startswith(("Printing", "Cancelling")),
-            timeout=60,
-        )
 
 
 def _cancel_when(server: OctoPrintServer, start: int, ready) -> tuple[list[str], list[str]]:

@@ -127,12 +127,8 @@ def test_slice_a_photograph_and_print_it(
         )
         assert received, (wanted, _mixes_received(serial_log))
     finally:
-        server.api("POST", "/api/job", json={"command": "cancel"})
+        server.cancel_job(timeout_s=30)
         server.api("POST", "/api/settings", json={"serial": {"log": False}})
-        server.wait_for(
-            lambda: not server.job_state()["state"].startswith(("Printing", "Cancelling")),
-            timeout=30,
-        )
 
 
 def test_a_corrupt_png_fails_with_a_reason_and_adds_no_gcode(
