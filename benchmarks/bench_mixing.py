@@ -74,6 +74,9 @@ BOUNDS = {
     "additive_share": (0.0, 1.0),
     "shadow": (-0.5, 0.5),
     "yn_n": (1.0, 10.0),
+    "strength_chroma": (-5.0, 5.0),
+    "strength_lightness": (-5.0, 5.0),
+    "yn_blend": (0.0, 1.0),
 }
 
 
@@ -154,6 +157,27 @@ def structures() -> list[Family]:
             "scatter_power",
             "additive_share",
         ),
+        # A filament's tinting strength from its own chroma and lightness
+        # (the user gives a hex, nothing else); starts off zero because
+        # Nelder–Mead's first steps scale with the start.
+        _family(
+            "two-constant KM, onset 40 %, tinting strength from C* and L* (p, a, qC, qL)",
+            dataclasses.replace(km2, strength_chroma=0.3, strength_lightness=0.3, **ONSET_40),
+            "scatter_power",
+            "additive_share",
+            "strength_chroma",
+            "strength_lightness",
+        ),
+        # An ensemble averaged in CIELAB: Kubelka–Munk (Prusament's mixes
+        # follow it) and Yule–Nielsen n = 3 in linear RGB (Fiberlogy's follow
+        # that better), the share fitted.
+        _family(
+            "two-constant KM, onset 40 %, + Yule–Nielsen (n 3) share in CIELAB (p, a, b)",
+            dataclasses.replace(km2, yn_blend=0.1, blend_n=3.0, **ONSET_40),
+            "scatter_power",
+            "additive_share",
+            "yn_blend",
+        ),
     ]
 
 
@@ -172,6 +196,10 @@ def describe(model: MixingModel) -> str:
         parts.append(f"a={model.additive_share:.3g}")
     if model.shadow:
         parts.append(f"s={model.shadow:.3g}")
+    if model.strength_chroma or model.strength_lightness:
+        parts.append(f"qC={model.strength_chroma:.3g} qL={model.strength_lightness:.3g}")
+    if model.yn_blend:
+        parts.append(f"YN share {model.yn_blend:.3g} (n={model.blend_n:g})")
     return " ".join(parts)
 
 

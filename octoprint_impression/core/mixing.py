@@ -60,6 +60,7 @@ and ``K/S`` are computed once per set of inlet colours (:func:`prepare`), and
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import warnings
 from collections.abc import Sequence
@@ -146,6 +147,20 @@ class MixingModel:
         three; ``rᵢ`` the shares after the soft onset), the shading at boundaries of unlike filaments that
         prusa-fdm-mixer's README reports (5–10 % darker).  Continuous over
         the whole ratio simplex, unlike a weight that counts the filaments.
+    strength_chroma, strength_lightness
+        Kubelka–Munk tinting strength of a filament from its own colour:
+        its share counts ``exp(strength_chroma · C*/100 +
+        strength_lightness · (L* − 50)/100)`` times (``C*``, ``L*`` of the
+        colour the user typed), on top of the scattering: with a positive
+        ``strength_chroma`` a saturated filament (more colourant) dominates
+        a mix more than its share does (0 and 0: every filament tints by its
+        share and scattering alone).
+    yn_blend
+        Share of the CIELAB prediction taken from Yule–Nielsen in
+        linear-light sRGB with exponent ``blend_n`` instead (an ensemble of
+        two mixing rules whose errors differ; 0: off).
+    blend_n
+        The Yule–Nielsen exponent of that share.
     """
 
     family: str = "kubelka-munk"
@@ -161,6 +176,10 @@ class MixingModel:
     small_share_power: float = 2.0
     match_inlets: bool = True
     shadow: float = 0.0
+    strength_chroma: float = 0.0
+    strength_lightness: float = 0.0
+    yn_blend: float = 0.0
+    blend_n: float = 3.0
 
     def __post_init__(self) -> None:
         if self.family not in FAMILIES:
@@ -285,6 +304,9 @@ class PreparedInlets:
     correction_xyz
         ``(inlets, 3)`` what each pure inlet's prediction lacks of its own
         colour, added in proportion to the ratios.
+    own_linear
+        ``(inlets, 3)`` the inlets' own colours, linear-light sRGB (what the
+        Yule–Nielsen share of :attr:`MixingModel.yn_blend` mixes).
     """
 
     model: MixingModel
@@ -292,6 +314,7 @@ class PreparedInlets:
     body: np.ndarray
     scatter: np.ndarray
     correction_xyz: np.ndarray
+    own_linear: np.ndarray
 
 
 def _remove_surface(r: np.ndarray, k1: float, k2: float) -> np.ndarray:
@@ -361,7 +384,13 @@ def _prepare(hexes: tuple[str, ...], model: MixingModel) -> PreparedInlets:
     refl = np.array([_reflectance(h, model.representation) for h in hexes])
     own = color.srgb_to_linear(np.array([color.hex_to_rgb(h) for h in hexes], dtype=np.float64))
     prepared = _build(refl, own, model)
-    for a in (prepared.reflectance, prepared.body, prepared.scatter, prepared.correction_xyz):
+    for a in (
+        prepared.reflectance,
+        prepared.body,
+        prepared.scatter,
+        prepared.correction_xyz,
+        prepared.own_linear,
+    ):
         a.setflags(write=False)
     return prepared
 
@@ -376,16 +405,36 @@ def _build(refl: np.ndarray, own_linear: np.ndarray, model: MixingModel) -> Prep
         r = np.clip(_remove_surface(refl, model.surface_k1, model.surface_k2), model.floor, 1.0)
         body = (1.0 - r) ** 2 / (2.0 * r)
     m_xyz = _xyz_matrix(model.representation)
+    own_linear = np.asarray(own_linear, dtype=np.float64).reshape(len(refl), 3)
+    own_xyz = own_linear @ np.asarray(color._RGB_TO_XYZ).T
     if model.scatter_power:
         scatter = np.clip(refl @ m_xyz[:, 1], 1e-3, 1.0) ** model.scatter_power
     else:
         scatter = np.ones(len(refl))
-    prepared = PreparedInlets(model, refl, body, scatter, np.zeros((len(refl), 3)))
+    if model.strength_chroma or model.strength_lightness:
+        own_lab = _xyz_to_lab(own_xyz)
+        chroma = np.hypot(own_lab[:, 1], own_lab[:, 2])
+        scatter = scatter * np.exp(
+            model.strength_chroma * chroma / 100.0
+            + model.strength_lightness * (own_lab[:, 0] - 50.0) / 100.0
+        )
+    prepared = PreparedInlets(model, refl, body, scatter, np.zeros((len(refl), 3)), own_linear)
     if model.match_inlets:
-        own_xyz = np.asarray(own_linear, dtype=np.float64) @ np.asarray(color._RGB_TO_XYZ).T
         pure_xyz = _mix(prepared, np.eye(len(refl))) @ m_xyz
-        prepared = PreparedInlets(model, refl, body, scatter, own_xyz - pure_xyz)
+        prepared = dataclasses.replace(prepared, correction_xyz=own_xyz - pure_xyz)
     return prepared
+
+
+def _lab(prepared: PreparedInlets, w: np.ndarray, xyz: np.ndarray) -> np.ndarray:
+    """CIELAB of mixes ``w`` from the model's XYZ ``xyz``, with the Yule–Nielsen share."""
+    lab = _xyz_to_lab(xyz)
+    b = prepared.model.yn_blend
+    if b:
+        n = prepared.model.blend_n
+        lin = np.maximum(w @ prepared.own_linear ** (1.0 / n), 0.0) ** n
+        yn = _xyz_to_lab(lin @ np.asarray(color._RGB_TO_XYZ).T)
+        lab = (1.0 - b) * lab + b * yn
+    return lab
 
 
 def _normalise(ratios: np.ndarray) -> np.ndarray:
@@ -422,7 +471,8 @@ def predict_lab_linear(
     """
     lin = np.clip(np.asarray(inlet_linear, dtype=np.float64), 0.0, 1.0)
     refl = np.array([_recover_cached(tuple(row), model.representation) for row in lin])
-    return _xyz_to_lab(predict_xyz(_build(refl, lin, model), ratios))
+    prepared = _build(refl, lin, model)
+    return _lab(prepared, _normalise(ratios), predict_xyz(prepared, ratios))
 
 
 @functools.lru_cache(maxsize=1024)
@@ -457,7 +507,8 @@ def predict_lab(
     numpy.ndarray
         ``(mixes, 3)`` CIELAB.
     """
-    return _xyz_to_lab(predict_xyz(prepare(hexes, model), ratios))
+    prepared = prepare(hexes, model)
+    return _lab(prepared, _normalise(ratios), predict_xyz(prepared, ratios))
 
 
 def predict_lab_sets(
@@ -508,7 +559,8 @@ def predict_lab_sets(
             every.body[ii],
             every.scatter[ii][:, None, :],
             every.correction_xyz[ii],
+            every.own_linear[ii],
         )
         xyz = _mix(batch, w[None]) @ m_xyz + w[None] @ batch.correction_xyz
-        out[start : start + len(ii)] = _xyz_to_lab(np.maximum(xyz, 0.0))
+        out[start : start + len(ii)] = _lab(batch, w[None], np.maximum(xyz, 0.0))
     return out

@@ -64,3 +64,44 @@ def test_every_family_keeps_pure_inlets_and_stays_in_range(family, representatio
     assert (lab[:, 0] >= 0).all() and (lab[:, 0] <= 100.5).all()
     own = color.srgb_to_lab(np.array([color.hex_to_rgb(h) for h in SPOOLS[:2]]))
     assert color.delta_e00(lab[[0, -1]], own[[0, 1]]).max() < 0.5
+
+
+#: The candidate terms the nested cross-validation weighs (benchmarks/bench_mixing.py).
+CANDIDATES = {
+    "tinting strength": dict(strength_chroma=0.8, strength_lightness=-0.5),
+    "Yule-Nielsen share": dict(yn_blend=0.3, blend_n=3.0),
+}
+
+
+@pytest.mark.parametrize("extra", CANDIDATES.values(), ids=CANDIDATES.keys())
+def test_candidate_terms_keep_pure_inlets_and_every_entry_point_agrees(extra):
+    model = mixing.MixingModel(scatter_power=0.43, additive_share=0.17, floor=0.01, **extra)
+    ratios = np.array([[1, 0, 0], [0, 1, 0], [1, 1, 0], [1, 2, 3]], float)
+    sets = list(itertools.combinations(SPOOLS, 3))[:6]
+    batch = mixing.predict_lab_sets(sets, ratios, model, chunk_sets=4)
+    for s, got in zip(sets, batch):
+        one = mixing.predict_lab(s, ratios, model)
+        assert np.abs(got - one).max() < 1e-9
+        own = color.srgb_to_lab(np.array([color.hex_to_rgb(h) for h in s[:2]]))
+        assert color.delta_e00(one[:2], own).max() < 0.5
+        lin = color.srgb_to_linear(np.array([color.hex_to_rgb(h) for h in s]))
+        assert np.abs(mixing.predict_lab_linear(lin, ratios, model) - one).max() < 1e-6
+    # Each term moves a mix: a term that changed nothing could not be chosen.
+    plain = mixing.MixingModel(scatter_power=0.43, additive_share=0.17, floor=0.01)
+    moved = color.delta_e00(
+        mixing.predict_lab(sets[0], ratios[2:], model),
+        mixing.predict_lab(sets[0], ratios[2:], plain),
+    )
+    assert moved.min() > 0.5
+
+
+def test_a_stronger_filament_pulls_an_even_mix_towards_itself():
+    cyan, yellow = "#00a0e0", "#ffe000"
+    own = color.srgb_to_lab(np.array([color.hex_to_rgb(cyan)]))
+    base = mixing.MixingModel(scatter_power=0.43, floor=0.01)
+    # Cyan's C* is lower than yellow's, so a negative chroma weight makes it the stronger.
+    strong = mixing.MixingModel(scatter_power=0.43, floor=0.01, strength_chroma=-2.0)
+    even = np.array([[1.0, 1.0]])
+    d_base = color.delta_e00(mixing.predict_lab((cyan, yellow), even, base), own)[0]
+    d_strong = color.delta_e00(mixing.predict_lab((cyan, yellow), even, strong), own)[0]
+    assert d_strong < d_base - 2.0
