@@ -3,6 +3,7 @@
 Usage::
 
     .venv/bin/python benchmarks/bench_mixing.py [--data FITTING-SET.jsonl] [--quick] [--repeat N]
+        [--no-nested] [--per-filament]
 
 Prints markdown tables (docs/mixing-model.md explains them and quotes the figures):
 
@@ -25,6 +26,11 @@ Prints markdown tables (docs/mixing-model.md explains them and quotes the figure
    one filament, beside v7 (in sample).  A diagnostic, not part of any choice.
 4. **Prediction time** of the 66-mix gamut of 3 inlets and the 1001-mix
    gamut of 5 inlets, cold and warm, against one SLIC pass.
+
+With ``--per-filament`` it prints only the in-sample median ΔE00 per
+filament of the model in use, plain Yule–Nielsen and v7 (seconds): the
+fitting set holds two behaviours, Fiberlogy's mixes closer to averaged
+light and Prusament's closer to Kubelka–Munk.
 
 The data: ``tests/data/filament-mixes/fitting-set.jsonl`` (from
 prusa3d/prusa-fdm-mixer, MIT; see the README and LICENSE beside it), or
@@ -376,6 +382,27 @@ def series_table(path: str, data: Data, fam: Family) -> str:
     )
 
 
+def filament_table(data: Data) -> str:
+    """In-sample median ΔE00 per filament: the model in use, plain Yule–Nielsen, v7.
+
+    A diagnostic of what no fold can fix: the mixes of one brand follow one
+    rule and those of another brand another, whatever the constants.
+    """
+    every = np.arange(len(data.target))
+    models = {
+        "in use": cv.errors(data, DEFAULT_MODEL, every),
+        "Yule–Nielsen n 3, linear RGB": cv.errors(
+            data, MixingModel("yule-nielsen", "linear-rgb", yn_n=3.0), every
+        ),
+        "v7 (README steps)": _v7_errors(data, every, prusa_v7.README_PEAK),
+    }
+    rows = []
+    for name in cv.filaments(data):
+        test = cv.rows_with(data, name, every)
+        rows.append([name, len(test), *(f"{np.median(e[test]):.1f}" for e in models.values())])
+    return markdown_table(["filament", "mixes", *models], rows)
+
+
 # --------------------------------------------------------------------------- speed
 
 
@@ -463,6 +490,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--no-nested", action="store_true", help="skip the nested run (ten minutes or so)"
     )
+    parser.add_argument(
+        "--per-filament",
+        action="store_true",
+        help="print only the in-sample error per filament of the model in use, YN and v7",
+    )
     # benchmarks/run.py still passes the flag of the nested floor run, which
     # the nested choice of the whole structure has replaced.
     parser.add_argument("--nested-floor", action="store_true", help=argparse.SUPPRESS)
@@ -472,6 +504,9 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"error: no data file {args.data}\n")
         return 2
     data = cv.load(args.data)
+    if args.per_filament:
+        sys.stdout.write(filament_table(data) + "\n")
+        return 0
     fams = structures()
     cache = cv.FitCache(data)
     best, fitted = in_use(fams, cache)
