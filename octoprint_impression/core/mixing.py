@@ -190,9 +190,10 @@ class MixingModel:
 
 #: The model every part of the plugin uses: its structure was chosen by
 #: nested cross-validation that leaves whole filaments out
-#: (``benchmarks/bench_mixing.py``, docs/mixing-model.md): among eleven
-#: structures (Kubelka–Munk variants, Yule–Nielsen in spectra and in linear
-#: RGB, plain averaging), each outer fold chose by an inner
+#: (``benchmarks/bench_mixing.py``, docs/mixing-model.md): among thirteen
+#: structures (Kubelka–Munk variants, with a tinting strength from the
+#: filament's colour or a Yule–Nielsen share among them, Yule–Nielsen in
+#: spectra and in linear RGB, plain averaging), each outer fold chose by an inner
 #: leave-one-filament-out on the other filaments alone, and the mixes of the
 #: filament left out were predicted only then: median ΔE00 4.7, p95 13.7
 #: (prusa-fdm-mixer's v7, fitted to the same mixes, 7.0 / 16.4 in sample).
