@@ -3,6 +3,7 @@
 Usage::
 
     .venv/bin/python benchmarks/bench_mixing.py [--data FITTING-SET.jsonl] [--quick] [--repeat N]
+        [--no-nested] [--per-filament]
 
 Prints markdown tables (docs/mixing-model.md explains them and quotes the figures):
 
@@ -25,6 +26,11 @@ Prints markdown tables (docs/mixing-model.md explains them and quotes the figure
    one filament, beside v7 (in sample).  A diagnostic, not part of any choice.
 4. **Prediction time** of the 66-mix gamut of 3 inlets and the 1001-mix
    gamut of 5 inlets, cold and warm, against one SLIC pass.
+
+With ``--per-filament`` it prints only the in-sample median ΔE00 per
+filament of the model in use, plain Yule–Nielsen and v7 (seconds): the
+fitting set holds two behaviours, Fiberlogy's mixes closer to averaged
+light and Prusament's closer to Kubelka–Munk.
 
 The data: ``tests/data/filament-mixes/fitting-set.jsonl`` (from
 prusa3d/prusa-fdm-mixer, MIT; see the README and LICENSE beside it), or
@@ -74,6 +80,9 @@ BOUNDS = {
     "additive_share": (0.0, 1.0),
     "shadow": (-0.5, 0.5),
     "yn_n": (1.0, 10.0),
+    "strength_chroma": (-5.0, 5.0),
+    "strength_lightness": (-5.0, 5.0),
+    "yn_blend": (0.0, 1.0),
 }
 
 
@@ -154,6 +163,27 @@ def structures() -> list[Family]:
             "scatter_power",
             "additive_share",
         ),
+        # A filament's tinting strength from its own chroma and lightness
+        # (the user gives a hex, nothing else); starts off zero because
+        # Nelder–Mead's first steps scale with the start.
+        _family(
+            "two-constant KM, onset 40 %, tinting strength from C* and L* (p, a, qC, qL)",
+            dataclasses.replace(km2, strength_chroma=0.3, strength_lightness=0.3, **ONSET_40),
+            "scatter_power",
+            "additive_share",
+            "strength_chroma",
+            "strength_lightness",
+        ),
+        # An ensemble averaged in CIELAB: Kubelka–Munk (Prusament's mixes
+        # follow it) and Yule–Nielsen n = 3 in linear RGB (Fiberlogy's follow
+        # that better), the share fitted.
+        _family(
+            "two-constant KM, onset 40 %, + Yule–Nielsen (n 3) share in CIELAB (p, a, b)",
+            dataclasses.replace(km2, yn_blend=0.1, blend_n=3.0, **ONSET_40),
+            "scatter_power",
+            "additive_share",
+            "yn_blend",
+        ),
     ]
 
 
@@ -172,6 +202,10 @@ def describe(model: MixingModel) -> str:
         parts.append(f"a={model.additive_share:.3g}")
     if model.shadow:
         parts.append(f"s={model.shadow:.3g}")
+    if model.strength_chroma or model.strength_lightness:
+        parts.append(f"qC={model.strength_chroma:.3g} qL={model.strength_lightness:.3g}")
+    if model.yn_blend:
+        parts.append(f"YN share {model.yn_blend:.3g} (n={model.blend_n:g})")
     return " ".join(parts)
 
 
@@ -348,6 +382,27 @@ def series_table(path: str, data: Data, fam: Family) -> str:
     )
 
 
+def filament_table(data: Data) -> str:
+    """In-sample median ΔE00 per filament: the model in use, plain Yule–Nielsen, v7.
+
+    A diagnostic of what no fold can fix: the mixes of one brand follow one
+    rule and those of another brand another, whatever the constants.
+    """
+    every = np.arange(len(data.target))
+    models = {
+        "in use": cv.errors(data, DEFAULT_MODEL, every),
+        "Yule–Nielsen n 3, linear RGB": cv.errors(
+            data, MixingModel("yule-nielsen", "linear-rgb", yn_n=3.0), every
+        ),
+        "v7 (README steps)": _v7_errors(data, every, prusa_v7.README_PEAK),
+    }
+    rows = []
+    for name in cv.filaments(data):
+        test = cv.rows_with(data, name, every)
+        rows.append([name, len(test), *(f"{np.median(e[test]):.1f}" for e in models.values())])
+    return markdown_table(["filament", "mixes", *models], rows)
+
+
 # --------------------------------------------------------------------------- speed
 
 
@@ -435,6 +490,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--no-nested", action="store_true", help="skip the nested run (ten minutes or so)"
     )
+    parser.add_argument(
+        "--per-filament",
+        action="store_true",
+        help="print only the in-sample error per filament of the model in use, YN and v7",
+    )
     # benchmarks/run.py still passes the flag of the nested floor run, which
     # the nested choice of the whole structure has replaced.
     parser.add_argument("--nested-floor", action="store_true", help=argparse.SUPPRESS)
@@ -444,6 +504,9 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"error: no data file {args.data}\n")
         return 2
     data = cv.load(args.data)
+    if args.per_filament:
+        sys.stdout.write(filament_table(data) + "\n")
+        return 0
     fams = structures()
     cache = cv.FitCache(data)
     best, fitted = in_use(fams, cache)
