@@ -151,3 +151,70 @@ def test_core_modules_import_each_other_without_a_circle() -> None:
 def test_circle_finder_finds_a_hidden_circle() -> None:
     graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
     assert import_cycles(graph) == [["a", "b", "c"]]
+
+
+# --------------------------------------------------------------------------- sizes
+
+#: A function longer than this does several jobs (split it into named steps).
+MAX_FUNCTION_LINES = 100
+#: A module longer than this holds several responsibilities.
+MAX_MODULE_LINES = 600
+#: The same for a JavaScript file: a view model and the parts it drives live apart.
+MAX_JS_LINES = 600
+#: Functions still waiting for their split, by the stage that owns them.  Only these
+#: names may be longer, and only while they are; remove an entry once it is split.
+PENDING_SPLITS = {
+    "octoprint_impression/core/image/cleanup.py": {"merge_small_regions"},
+    "octoprint_impression/core/image/smooth.py": {"smooth_assignment"},
+}
+
+
+def long_functions(source: str, limit: int = MAX_FUNCTION_LINES) -> list[tuple[str, int]]:
+    """(name, lines) of every function or method in ``source`` longer than ``limit`` lines.
+
+    A function's length runs from its ``def`` line to its last line, docstring included.
+    """
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            lines = node.end_lineno - node.lineno + 1  # type: ignore[operator]
+            if lines > limit:
+                found.append((node.name, lines))
+    return found
+
+
+@pytest.mark.parametrize(
+    "body_lines, too_long",
+    [(MAX_FUNCTION_LINES - 1, False), (MAX_FUNCTION_LINES, True)],
+)
+def test_the_length_rule_counts_the_def_line_and_the_body(body_lines: int, too_long: bool) -> None:
+    # A function of one ``def`` line and ``body_lines`` statements, and a short method.
+    source = (
+        "def f():\n" + "    x = 1\n" * body_lines + "class C:\n    def g(self):\n        pass\n"
+    )
+    assert bool(long_functions(source)) is too_long
+
+
+def test_no_function_is_longer_than_100_lines_and_no_module_longer_than_600() -> None:
+    too_long = []
+    for path in sorted(PACKAGE_DIR.rglob("*.py")):
+        rel = path.relative_to(PACKAGE_DIR.parent).as_posix()
+        source = path.read_text(encoding="utf-8")
+        lines = len(source.splitlines())
+        if lines > MAX_MODULE_LINES:
+            too_long.append(f"{rel}: {lines} lines")
+        pending = PENDING_SPLITS.get(rel, set())
+        too_long += [
+            f"{rel}: {n}() {k} lines" for n, k in long_functions(source) if n not in pending
+        ]
+    assert too_long == []
+
+
+def test_no_javascript_file_is_longer_than_600_lines() -> None:
+    scripts = sorted((PACKAGE_DIR / "static" / "js").rglob("*.js"))
+    assert scripts  # the check would pass vacuously if the layout moved
+    lines = {
+        p.relative_to(PACKAGE_DIR).as_posix(): len(p.read_text("utf-8").splitlines())
+        for p in scripts
+    }
+    assert {name: n for name, n in lines.items() if n > MAX_JS_LINES} == {}
