@@ -277,3 +277,17 @@ def test_a_measured_colour_is_what_the_plan_matches(mode):
     assert [m.name for m in plan.mixes] == ["grey blend"]
     assert plan.mixes[0].measured and plan.mixes[0].rgb_hex == "#808080"
     assert plan.stats["mean_delta_e00"] < 0.5
+
+
+def test_every_palette_mode_and_intent_a_setting_offers_has_its_entry():
+    # The settings' choices and the planner's tables are one list: a mode the UI
+    # offers plans, and a name outside the table is refused with the setting's key.
+    from octoprint_impression.core.colorplan import modes
+    from octoprint_impression.core.config import INTENTS, PALETTE_MODES
+
+    assert set(modes.PALETTE_MODE_METHODS) == set(PALETTE_MODES)
+    assert set(modes.INTENT_METHODS) == set(INTENTS)
+    with pytest.raises(ConfigError, match="image.palette_mode"):
+        modes.palette_mode("closest")
+    with pytest.raises(ConfigError, match="image.intent"):
+        modes.rendering_intent("vivid")

@@ -59,21 +59,20 @@ from ..image.color_order import color_order
 from ..image.dither import dither_assignment
 from ..image.grid import GridSpec, grid_spec, resample
 from ..image.io import LoadedImage, load_image
-from ..image.mapping import (
-    AUTO_BUDGET,
-    PerceptualMap,
-    choose_mixes,
-    distance,
-    fit_perceptual,
-    map_distinct,
-    map_nearest,
-)
-from ..image.quantize import weighted_kmeans
+from ..image.mapping import distance
 from ..image.segment import Superpixels, superpixels
-from ..image.smooth import STRUCTURE_WEIGHT, border_matrix, smooth_assignment, texture_level
-from ..palette import gamut_mixes, palette_colors, plan_mixes
+from ..image.smooth import border_matrix, smooth_assignment, texture_level
 from ..progress import Progress
 from .model import NO_PAINT, ColorPlan, PlanMix
+from .modes import (
+    PERCEPTUAL_LIGHTNESS_WEIGHT,
+    assign_superpixels,
+    auto_candidates,
+    intent_targets,
+    palette_mode,
+    plan_candidates,
+    rendering_intent,
+)
 
 __all__ = [
     "PreparedPicture",
@@ -99,20 +98,6 @@ _SLICES = {
     "order": (0.9, 0.92),
     "stats": (0.92, 1.0),
 }
-
-
-def auto_candidates(settings: Settings) -> tuple[PlanMix, ...]:
-    """The mixes palette mode ``auto`` chooses from.
-
-    The whole gamut on a grid of ``image.auto_step`` (:func:`palette.gamut_mixes`,
-    which reuses the palette's mixes of the same ratios) plus the palette's
-    other mixes (e.g. off-grid ratios or measured colours).
-    """
-    palette = settings.palette
-    grid = list(gamut_mixes(palette, settings.image.auto_step))
-    keys = {tuple(round(r, 6) for r in m.normalised()) for m in grid}
-    extra = [m for m in palette.mixes if tuple(round(r, 6) for r in m.normalised()) not in keys]
-    return plan_mixes(palette, (*grid, *extra))
 
 
 class _Stages:
@@ -210,16 +195,6 @@ def _merge_error(
     )
 
 
-def _structure_weight(intent: str) -> float:
-    """How much the smoothing and the look-alike merge weigh the contrast a change takes.
-
-    The perceptual intent keeps the picture's structure (strokes, stars, vessels
-    that stand out from their surround); the colorimetric intent aims at the
-    least colour error, so there the contrast counts for nothing extra.
-    """
-    return STRUCTURE_WEIGHT if intent == "perceptual" else 0.0
-
-
 def load_for_settings(
     image: str | os.PathLike[str] | LoadedImage, settings: Settings
 ) -> LoadedImage:
@@ -305,87 +280,171 @@ def prepare_picture(
     return PreparedPicture(image8, spec, sp, tuple(img.source_size))  # type: ignore[arg-type]
 
 
-def plan_candidates(settings: Settings) -> tuple[PlanMix, ...]:
-    """The mixes a plan may use: the gamut for ``auto``, else the palette's mixes."""
-    if settings.image.palette_mode == "auto":
-        return auto_candidates(settings)
-    return palette_colors(settings.palette)
+@dataclass(frozen=True)
+class _Assigned:
+    """The cluster stage's result: every superpixel's mix among the candidates."""
+
+    candidates: tuple[PlanMix, ...]
+    candidates_lab: np.ndarray  # float64 (n_candidates, 3)
+    targets: np.ndarray  # float64 (superpixels, 3): what each superpixel aimed at
+    sp_mix: np.ndarray  # candidate index per superpixel
+    dithered: bool
+    clusters: int
+    extra: dict[str, Any]  # figures for the plan's stats
 
 
-#: Extra weight of ΔL* in the perceptual intent's choice and assignment of mixes
-#: (:func:`~.image.mapping.distance`); chosen from ``benchmarks/bench_plan.py``.
-PERCEPTUAL_LIGHTNESS_WEIGHT = 2.5
-
-
-def intent_targets(
-    sp: Superpixels, candidates_lab: np.ndarray, intent: str
-) -> tuple[np.ndarray, PerceptualMap | None]:
-    """The colours the superpixels aim at under a rendering intent.
-
-    ``colorimetric``: their means as they are; ``perceptual``: mapped into the
-    gamut of ``candidates_lab`` (:func:`~.image.mapping.fit_perceptual`).
-    """
-    if intent != "perceptual" or sp.count == 0:
-        return sp.mean_lab, None
-    pmap = fit_perceptual(sp.mean_lab, sp.sizes, candidates_lab)
-    return pmap(sp.mean_lab), pmap
-
-
-def assign_superpixels(
+def _smooth(
     sp: Superpixels,
     targets: np.ndarray,
     candidates_lab: np.ndarray,
+    sp_mix: np.ndarray,
     settings: Settings,
-    progress: Progress = Progress(),
-    budget: int = AUTO_BUDGET,
-) -> tuple[np.ndarray, dict[str, Any]]:
-    """Choose the mixes, then give every superpixel its nearest chosen mix.
+) -> tuple[np.ndarray, int]:
+    """Smooth the superpixels' mixes (:mod:`core.image.smooth`); also how many changed.
 
-    ``auto`` chooses ``k`` candidates (:func:`~.image.mapping.choose_mixes`);
-    ``nearest`` runs k-means on the targets and maps each cluster centre onto
-    its nearest mix.  Either way the chosen mixes play the role of cluster
-    centres: each superpixel then takes the chosen mix nearest to its own
-    target (ΔE00), so a cluster whose mean lies between two mixes no longer
-    drags all its superpixels onto one of them.  ``distinct`` keeps one mix
-    per cluster (all different, :func:`~.image.mapping.map_distinct`): that
-    is what the mode is for.
+    Speckle along gradients costs the printer a stop per speck and the eye
+    nothing: colour error is traded for border length.
+    """
+    opts = settings.image
+    chosen = np.unique(sp_mix)
+    current = np.searchsorted(chosen, sp_mix)
+    if palette_mode(opts.palette_mode).one_mix_per_cluster:
+        # One mix per cluster, deliberately not the nearest: superpixels
+        # move between clusters, judged by the clusters' own centres (the
+        # weighted mean of their targets), and keep their cluster's mix.
+        w = sp.sizes.astype(float)
+        sums = np.zeros((len(chosen), 3))
+        np.add.at(sums, current, targets * w[:, None])
+        centres = sums / np.maximum(np.bincount(current, w, len(chosen)), 1e-9)[:, None]
+    else:
+        centres = candidates_lab[chosen]
+    # Lightness weighted in either intent (as the look-alike merge is):
+    # plain ΔE00 let the smoothing take the Hubble field's stars under the
+    # colorimetric intent (print lightness r 0.47 -> 0.17; weighted 0.84).
+    smoothed = smooth_assignment(
+        sp.labels,
+        sp.sizes,
+        targets,
+        centres,
+        current,
+        opts.border_cost,
+        lightness_weight=PERCEPTUAL_LIGHTNESS_WEIGHT,
+        structure_weight=rendering_intent(opts.intent).structure_weight,
+        seed=opts.seed,
+    )
+    return chosen[smoothed], int((smoothed != current).sum())
+
+
+def _assign(sp: Superpixels, settings: Settings, progress: Progress) -> _Assigned:
+    """Stage cluster: the palette mode's choice, then dithering or smoothing."""
+    opts = settings.image
+    mode = palette_mode(opts.palette_mode)
+    candidates = mode.candidates(settings)
+    cand_lab = np.array([m.lab for m in candidates]).reshape(-1, 3)
+    targets, pmap = intent_targets(sp, cand_lab, opts.intent)
+    sp_mix, extra = assign_superpixels(sp, targets, cand_lab, settings, progress)
+    dither = opts.dither and not mode.one_mix_per_cluster
+    if dither:
+        chosen = np.unique(sp_mix)
+        lw = PERCEPTUAL_LIGHTNESS_WEIGHT
+        sp_mix = chosen[
+            dither_assignment(sp.labels, sp.sizes, targets, cand_lab[chosen], lightness_weight=lw)
+        ]
+    elif opts.border_cost > 0:
+        sp_mix, extra["superpixels_smoothed"] = _smooth(sp, targets, cand_lab, sp_mix, settings)
+    clusters = extra.pop("clusters")
+    extra.update(mode.figures(candidates, sp_mix))
+    if pmap is not None:
+        extra["lightness_range"] = [round(v, 2) for v in pmap.lightness_in]
+        extra["lightness_range_mapped"] = [round(v, 2) for v in pmap.lightness_out]
+    return _Assigned(candidates, cand_lab, targets, sp_mix, dither, clusters, extra)
+
+
+def _cleanup(
+    cells: np.ndarray,
+    sp: Superpixels,
+    spec: GridSpec,
+    assigned: _Assigned,
+    settings: Settings,
+    progress: Progress,
+) -> tuple[np.ndarray, int, np.ndarray, int]:
+    """Stage cleanup: small regions merged, thin strands removed, tiny mixes folded.
 
     Returns
     -------
-    sp_mix, extra
-        Candidate index per superpixel, and figures for the plan's stats.
+    cells, merged, excluded, min_cells
+        Candidate index per cell, regions merged, the strands' mask and the
+        smallest region kept, in cells.  Folded mixes go into ``assigned.extra``.
     """
     opts = settings.image
-    extra: dict[str, Any] = {}
-    lw = PERCEPTUAL_LIGHTNESS_WEIGHT if opts.intent == "perceptual" else 0.0
-    if opts.palette_mode == "auto":
-        chosen, cost = choose_mixes(
-            targets,
-            sp.sizes,
-            candidates_lab,
-            opts.k,
-            progress.sub(0, 0.9),
-            budget=budget,
-            lightness_weight=lw,
-        )
-        extra["clusters"] = int(chosen.size)
-        # The search's own objective: weighted mean ΔE00 of the binned superpixel targets.
-        extra["auto_search_delta_e00"] = round(cost, 4)
-    else:
-        clusters = weighted_kmeans(
-            targets, sp.sizes, opts.k, seed=opts.seed, progress=progress.sub(0, 0.8)
-        )
-        extra["clusters"] = int(clusters.centers.shape[0])
-        if opts.palette_mode == "distinct":
-            # One different mix per cluster is this mode's promise; reassigning
-            # superpixels to their nearest chosen mix would undo it.
-            progress.report(1.0)
-            return map_distinct(clusters.centers, candidates_lab)[clusters.labels], extra
-        chosen = np.unique(map_nearest(clusters.centers, candidates_lab, lw))
-    progress.check()
-    sp_mix = chosen[map_nearest(targets, candidates_lab[chosen], lw)]
-    progress.report(1.0)
-    return sp_mix, extra
+    pitch2 = spec.cell_pitch_mm**2
+    min_cells = math.ceil(opts.min_area_mm2 / pitch2 - 1e-9)
+    merge_cells = math.ceil(opts.merge_area_mm2 / pitch2 - 1e-9)
+    # With the cleanup off (image.min_area_mm2 0) every stroke stays too.
+    min_stroke_cells = (
+        math.ceil(MIN_STROKE_LENGTH_MM / spec.cell_pitch_mm - 1e-9) if min_cells > 1 else 0
+    )
+    # Cleanup numbers the mixes in use 0..m-1: the columns of the error table.
+    in_use = np.unique(cells[cells >= 0])
+    cells = np.where(cells >= 0, np.searchsorted(in_use, cells), NO_PAINT)
+    rule: dict[str, Any] = {}
+    # Not in "distinct": its mixes are not the nearest ones on purpose, so a
+    # merge judged by colour error would undo the mode's one mix per cluster.
+    # Nor when dithering: the merge would judge the alternation as noise.
+    if (
+        merge_cells > min_cells
+        and in_use.size > 1
+        and not palette_mode(opts.palette_mode).one_mix_per_cluster
+        and not assigned.dithered
+    ):
+        rule = {
+            "render_error": _merge_error(
+                sp,
+                assigned.targets,
+                assigned.candidates_lab[in_use],
+                rendering_intent(opts.intent).structure_weight,
+            ),
+            "merge_cells": merge_cells,
+            "max_mean_error": opts.merge_max_error,
+            # A thin stroke shorter than this costs more travel than it shows.
+            "min_stroke_cells": min_stroke_cells,
+        }
+    cells, merged = merge_small_regions(cells, min_cells, progress.sub(0, 0.6), **rule)
+    cells, excluded = remove_strands(cells)
+    # Losing a thin tail can leave a region below the minimum: merge once more
+    # (this creates no new strands: a merged region is made of 2×2 blocks).
+    cells, merged_again = merge_small_regions(cells, min_cells, progress.sub(0.8, 1.0), **rule)
+    merged += merged_again
+    # A mix must at least hold the switch-ahead into the next one: the points
+    # commanded ahead, as painted area (a contour point is one cell long and a
+    # line, two cells, wide).
+    sa = settings.switch_ahead
+    # With the cleanup off (image.min_area_mm2 0) every speck stays, so do these.
+    hold_cells = (sa.points_single + sa.points_mixed) * 2 if min_cells > 1 else 0
+    cells, folded = fold_small_mixes(cells, hold_cells)
+    if folded:
+        assigned.extra["mixes_folded"] = [assigned.candidates[int(in_use[m])].name for m in folded]
+    cells = np.where(cells >= 0, in_use[np.maximum(cells, 0)], NO_PAINT)
+    return cells, merged, excluded, min_cells
+
+
+def _in_print_order(
+    cells: np.ndarray, candidates: tuple[PlanMix, ...]
+) -> tuple[np.ndarray, tuple[PlanMix, ...], np.ndarray, np.ndarray]:
+    """Stage order: only the mixes in use, numbered 0..m-1, and their print order.
+
+    Returns
+    -------
+    cells, mixes, mixes_lab, order
+        Mix index per cell (int16), the mixes in use, their CIELAB and order.
+    """
+    used = np.unique(cells[cells >= 0])
+    remap = np.full(len(candidates), NO_PAINT, np.int64)
+    remap[used] = np.arange(used.size)
+    cells = np.where(cells >= 0, remap[np.maximum(cells, 0)], NO_PAINT).astype(np.int16)
+    mixes = tuple(candidates[int(u)] for u in used)
+    mixes_lab = np.array([m.lab for m in mixes]).reshape(-1, 3)
+    return cells, mixes, mixes_lab, color_order(mixes_lab)
 
 
 def make_color_plan(
@@ -431,118 +490,19 @@ def make_color_plan(
     image8, spec, sp = prepared.image8, prepared.spec, prepared.sp
     stages = _Stages(progress)
 
-    sub = stages.start("cluster")
-    candidates = plan_candidates(settings)
-    cand_lab = np.array([m.lab for m in candidates]).reshape(-1, 3)
-    targets, pmap = intent_targets(sp, cand_lab, opts.intent)
-    sp_mix, extra = assign_superpixels(sp, targets, cand_lab, settings, sub)
-    dither = opts.dither and opts.palette_mode != "distinct"
-    if dither:
-        chosen = np.unique(sp_mix)
-        lw = PERCEPTUAL_LIGHTNESS_WEIGHT
-        sp_mix = chosen[
-            dither_assignment(sp.labels, sp.sizes, targets, cand_lab[chosen], lightness_weight=lw)
-        ]
-    elif opts.border_cost > 0:
-        # Speckle along gradients costs the printer a stop per speck and the
-        # eye nothing: trade colour error for border length (core.image.smooth).
-        chosen = np.unique(sp_mix)
-        current = np.searchsorted(chosen, sp_mix)
-        if opts.palette_mode == "distinct":
-            # One mix per cluster, deliberately not the nearest: superpixels
-            # move between clusters, judged by the clusters' own centres (the
-            # weighted mean of their targets), and keep their cluster's mix.
-            w = sp.sizes.astype(float)
-            sums = np.zeros((len(chosen), 3))
-            np.add.at(sums, current, targets * w[:, None])
-            centres = sums / np.maximum(np.bincount(current, w, len(chosen)), 1e-9)[:, None]
-        else:
-            centres = cand_lab[chosen]
-        # Lightness weighted in either intent (as the look-alike merge is):
-        # plain ΔE00 let the smoothing take the Hubble field's stars under the
-        # colorimetric intent (print lightness r 0.47 -> 0.17; weighted 0.84).
-        smoothed = smooth_assignment(
-            sp.labels,
-            sp.sizes,
-            targets,
-            centres,
-            current,
-            opts.border_cost,
-            lightness_weight=PERCEPTUAL_LIGHTNESS_WEIGHT,
-            structure_weight=_structure_weight(opts.intent),
-            seed=opts.seed,
-        )
-        extra["superpixels_smoothed"] = int((smoothed != current).sum())
-        sp_mix = chosen[smoothed]
-    n_clusters = extra.pop("clusters")
-    if opts.palette_mode == "auto":
-        extra["auto_candidates"] = len(candidates)
-        # The chosen set; cleanup may still drop one that only covered specks.
-        extra["auto_chosen"] = [candidates[int(i)].name for i in np.unique(sp_mix)]
-    if pmap is not None:
-        extra["lightness_range"] = [round(v, 2) for v in pmap.lightness_in]
-        extra["lightness_range_mapped"] = [round(v, 2) for v in pmap.lightness_out]
+    assigned = _assign(sp, settings, stages.start("cluster"))
     stages.stop()
     stages.start("map")
+    sp_mix = assigned.sp_mix
     cells = np.where(sp.labels >= 0, sp_mix[np.maximum(sp.labels, 0)], NO_PAINT).astype(np.int64)
     stages.stop()
 
     sub = stages.start("cleanup")
-    pitch2 = spec.cell_pitch_mm**2
-    min_cells = math.ceil(opts.min_area_mm2 / pitch2 - 1e-9)
-    merge_cells = math.ceil(opts.merge_area_mm2 / pitch2 - 1e-9)
-    # With the cleanup off (image.min_area_mm2 0) every stroke stays too.
-    min_stroke_cells = (
-        math.ceil(MIN_STROKE_LENGTH_MM / spec.cell_pitch_mm - 1e-9) if min_cells > 1 else 0
-    )
-    # Cleanup numbers the mixes in use 0..m-1: the columns of the error table.
-    in_use = np.unique(cells[cells >= 0])
-    cells = np.where(cells >= 0, np.searchsorted(in_use, cells), NO_PAINT)
-    rule: dict[str, Any] = {}
-    # Not in "distinct": its mixes are not the nearest ones on purpose, so a
-    # merge judged by colour error would undo the mode's one mix per cluster.
-    # Nor when dithering: the merge would judge the alternation as noise.
-    if (
-        merge_cells > min_cells
-        and in_use.size > 1
-        and opts.palette_mode != "distinct"
-        and not dither
-    ):
-        rule = {
-            "render_error": _merge_error(
-                sp, targets, cand_lab[in_use], _structure_weight(opts.intent)
-            ),
-            "merge_cells": merge_cells,
-            "max_mean_error": opts.merge_max_error,
-            # A thin stroke shorter than this costs more travel than it shows.
-            "min_stroke_cells": min_stroke_cells,
-        }
-    cells, merged = merge_small_regions(cells, min_cells, sub.sub(0, 0.6), **rule)
-    cells, excluded = remove_strands(cells)
-    # Losing a thin tail can leave a region below the minimum: merge once more
-    # (this creates no new strands: a merged region is made of 2×2 blocks).
-    cells, merged_again = merge_small_regions(cells, min_cells, sub.sub(0.8, 1.0), **rule)
-    merged += merged_again
-    # A mix must at least hold the switch-ahead into the next one: the points
-    # commanded ahead, as painted area (a contour point is one cell long and a
-    # line, two cells, wide).
-    sa = settings.switch_ahead
-    # With the cleanup off (image.min_area_mm2 0) every speck stays, so do these.
-    hold_cells = (sa.points_single + sa.points_mixed) * 2 if min_cells > 1 else 0
-    cells, folded = fold_small_mixes(cells, hold_cells)
-    if folded:
-        extra["mixes_folded"] = [candidates[int(in_use[m])].name for m in folded]
-    cells = np.where(cells >= 0, in_use[np.maximum(cells, 0)], NO_PAINT)
+    cells, merged, excluded, min_cells = _cleanup(cells, sp, spec, assigned, settings, sub)
     stages.stop()
 
     stages.start("order")
-    used = np.unique(cells[cells >= 0])
-    remap = np.full(len(candidates), NO_PAINT, np.int64)
-    remap[used] = np.arange(used.size)
-    cells = np.where(cells >= 0, remap[np.maximum(cells, 0)], NO_PAINT).astype(np.int16)
-    mixes = tuple(candidates[int(u)] for u in used)
-    mixes_lab = np.array([m.lab for m in mixes]).reshape(-1, 3)
-    order = color_order(mixes_lab)
+    cells, mixes, mixes_lab, order = _in_print_order(cells, assigned.candidates)
     stages.stop()
     if not mixes:
         raise NothingToPrint("every painted area was narrower than one line: nothing to print")
@@ -553,6 +513,7 @@ def make_color_plan(
     mean_de = _mean_delta_e(image8, cells, mixes_lab)
     stages.stop()
 
+    pitch2 = spec.cell_pitch_mm**2
     stats: dict[str, Any] = {
         "grid": [spec.rows, spec.cols],
         "width_mm": round(spec.width_mm, 4),
@@ -562,7 +523,7 @@ def make_color_plan(
         "palette_mode": opts.palette_mode,
         "intent": opts.intent,
         "superpixels": sp.count,
-        "clusters": n_clusters,
+        "clusters": assigned.clusters,
         "regions_merged": int(merged),
         "min_area_cells": int(min_cells),
         "cells_excluded": int(excluded.sum()),
@@ -570,7 +531,7 @@ def make_color_plan(
         "order": [mixes[i].name for i in order],
         "area_mm2": {m.name: round(float(c) * pitch2, 4) for m, c in zip(mixes, counts)},
         "mean_delta_e00": round(mean_de, 4),
-        **extra,
+        **assigned.extra,
         "times_s": {**times, **stages.times},
     }
     return ColorPlan(
