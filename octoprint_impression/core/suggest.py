@@ -43,6 +43,7 @@ import numpy as np
 
 from . import color
 from .colorplan.model import NO_PAINT
+from .colorplan.modes import rendering_intent
 from .colorplan.planner import (
     PreparedPicture,
     _mean_delta_e,
@@ -61,7 +62,7 @@ from .config import (
 )
 from .errors import ConfigError
 from .image.io import LoadedImage
-from .image.mapping import bin_samples, choose_mixes
+from .image.mapping import bin_samples, choose_mixes, fit_perceptual
 from .palette import _predict_lab_many, carry_calibration, gamut_mixes, plan_mixes
 from .progress import Progress
 from .starter_spools import is_starter_list
@@ -305,6 +306,72 @@ def _thumbnail(cells: np.ndarray, mix_rgb: np.ndarray) -> np.ndarray:
     return out
 
 
+def _refine(
+    sample_lab: np.ndarray,
+    weights: np.ndarray,
+    bank: _MixBank,
+    sets: np.ndarray,
+    settings: Settings,
+    progress: Progress,
+) -> np.ndarray:
+    """Stage 2: each set's weighted mean ΔE00 with the best ``k`` mixes of a finer gamut."""
+    n = sets.shape[1]
+    parts = _parts_for(n, REFINE_MIXES, max(1, round(1.0 / settings.image.auto_step)))
+    comps = _compositions(n, parts)
+    cols = bank.columns(sets, comps)
+    k = settings.image.k
+    fits_gamut = rendering_intent(settings.image.intent).fits_gamut
+    refine = np.empty(len(sets))
+    for i in range(len(sets)):
+        progress.check()
+        cand = bank.lab[cols[i]]
+        targets = sample_lab
+        if fits_gamut:
+            targets = fit_perceptual(sample_lab, weights, cand)(sample_lab)
+        chosen, _cost = choose_mixes(targets, weights, cand, k, budget=10**9)
+        near = chosen[np.argmin(color.delta_e00(targets[:, None], cand[chosen][None]), axis=1)]
+        de = color.delta_e00(sample_lab, cand[near])
+        refine[i] = float((de * weights).sum() / weights.sum())
+    return refine
+
+
+def _plan_set(
+    prepared: PreparedPicture,
+    spools: Sequence[Spool],
+    members: tuple[int, ...],
+    settings: Settings,
+    plan_settings: Settings,
+    figures: tuple[float, float],
+) -> SpoolSet:
+    """Stage 3 for one set: the plan's own assignment on the superpixels.
+
+    ``figures`` are the set's screen (ΔE76) and refine (ΔE00) figures.
+    """
+    sp = prepared.sp
+    # The loaded filaments keep their card's calibration (any order).
+    palette = carry_calibration(palette_for_spools([spools[m] for m in members]), settings.palette)
+    candidates = plan_mixes(palette, gamut_mixes(palette, settings.image.auto_step))
+    cand_lab = np.array([m.lab for m in candidates])
+    targets, _pmap = intent_targets(sp, cand_lab, settings.image.intent)
+    sp_mix, _extra = assign_superpixels(sp, targets, cand_lab, plan_settings, budget=PLAN_BUDGET)
+    cells = np.where(sp.labels >= 0, sp_mix[np.maximum(sp.labels, 0)], NO_PAINT)
+    mean_de = _mean_delta_e(prepared.image8, cells, cand_lab)
+    used = np.unique(sp_mix)
+    mix_rgb = np.array(
+        [[int(m.rgb_hex[q : q + 2], 16) for q in (1, 3, 5)] for m in candidates], np.uint8
+    )
+    return SpoolSet(
+        spools=members,
+        names=tuple(spools[m].name for m in members),
+        mean_delta_e00=round(float(mean_de), 4),
+        screen_delta_e76=round(figures[0], 4),
+        refine_delta_e00=round(figures[1], 4),
+        mixes=tuple((candidates[u].name, candidates[u].rgb_hex) for u in used),
+        palette=palette,
+        thumbnail=_thumbnail(cells, mix_rgb),
+    )
+
+
 def suggest_spools(
     image: str | LoadedImage | PreparedPicture,
     spools: Sequence[Spool],
@@ -358,24 +425,8 @@ def suggest_spools(
     # Stage 2: the best k of a finer gamut, in ΔE00, on more samples.
     keep = min(REFINE_SETS, len(sets))
     sets, screen = sets[:keep], screen[:keep]
-    parts = _parts_for(inlets, REFINE_MIXES, max(1, round(1.0 / settings.image.auto_step)))
-    comps = _compositions(inlets, parts)
-    cols = bank.columns(sets, comps)
     s2_lab, s2_w, _ = bin_samples(sp.mean_lab, sp.sizes, 1, REFINE_SAMPLES)
-    k = settings.image.k
-    refine = np.empty(keep)
-    for i in range(keep):
-        progress.check()
-        cand = bank.lab[cols[i]]
-        targets = s2_lab
-        if settings.image.intent == "perceptual":
-            from .image.mapping import fit_perceptual
-
-            targets = fit_perceptual(s2_lab, s2_w, cand)(s2_lab)
-        chosen, _cost = choose_mixes(targets, s2_w, cand, k, budget=10**9)
-        near = chosen[np.argmin(color.delta_e00(targets[:, None], cand[chosen][None]), axis=1)]
-        de = color.delta_e00(s2_lab, cand[near])
-        refine[i] = float((de * s2_w).sum() / s2_w.sum())
+    refine = _refine(s2_lab, s2_w, bank, sets, settings, progress)
     order = np.argsort(refine, kind="stable")
     progress.sub(0.5, 1.0).report(0.6)
     t3 = time.perf_counter()
@@ -386,34 +437,8 @@ def suggest_spools(
     for j, i in enumerate(order[: min(top, keep)]):
         progress.check()
         members = tuple(int(v) for v in sets[i])
-        # The loaded filaments keep their card's calibration (any order).
-        palette = carry_calibration(
-            palette_for_spools([spools[m] for m in members]), settings.palette
-        )
-        candidates = plan_mixes(palette, gamut_mixes(palette, settings.image.auto_step))
-        cand_lab = np.array([m.lab for m in candidates])
-        targets, _pmap = intent_targets(sp, cand_lab, settings.image.intent)
-        sp_mix, _extra = assign_superpixels(
-            sp, targets, cand_lab, plan_settings, budget=PLAN_BUDGET
-        )
-        cells = np.where(sp.labels >= 0, sp_mix[np.maximum(sp.labels, 0)], NO_PAINT)
-        mean_de = _mean_delta_e(prepared.image8, cells, cand_lab)
-        used = np.unique(sp_mix)
-        mix_rgb = np.array(
-            [[int(m.rgb_hex[q : q + 2], 16) for q in (1, 3, 5)] for m in candidates], np.uint8
-        )
-        results.append(
-            SpoolSet(
-                spools=members,
-                names=tuple(spools[m].name for m in members),
-                mean_delta_e00=round(float(mean_de), 4),
-                screen_delta_e76=round(float(screen[i]), 4),
-                refine_delta_e00=round(float(refine[i]), 4),
-                mixes=tuple((candidates[u].name, candidates[u].rgb_hex) for u in used),
-                palette=palette,
-                thumbnail=_thumbnail(cells, mix_rgb),
-            )
-        )
+        figures = (float(screen[i]), float(refine[i]))
+        results.append(_plan_set(prepared, spools, members, settings, plan_settings, figures))
         progress.sub(0.5, 1.0).report(0.6 + 0.4 * (j + 1) / min(top, keep))
     results.sort(key=lambda r: (r.mean_delta_e00, r.spools))
     t4 = time.perf_counter()
