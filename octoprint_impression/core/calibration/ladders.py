@@ -153,6 +153,38 @@ def _positive_points(points: Sequence[int], what: str) -> tuple[int, ...]:
     return pts
 
 
+def _retraction_lengths(
+    settings: Settings, lengths_mm: Sequence[float] | None, spacing_mm: float, squares: int
+) -> tuple[float, ...]:
+    """The retraction ladder's lengths (the settings' one for ``None``), its arguments checked."""
+    lengths = (settings.retraction.length_mm,) if lengths_mm is None else tuple(lengths_mm)
+    if not lengths or any(not 0 < length <= 20 for length in lengths):
+        raise ConfigError("lengths_mm", "retraction lengths must be within (0, 20] mm")
+    if spacing_mm <= 2.0:
+        raise ConfigError("spacing_mm", "must exceed 2 mm, or the travels are not retracted")
+    if not 1 <= squares <= 20:
+        raise ConfigError("squares", "must be within 1..20")
+    return lengths
+
+
+def _ladder_toolpath(
+    settings: Settings,
+    eff: Settings,
+    mixes: Sequence[Mix],
+    sections: tuple[Section, ...],
+    width_mm: float,
+    height_mm: float,
+) -> Toolpath:
+    """A ladder's toolpath: the same sections on every layer of ``eff``, in the mixes given."""
+    planned = plan_mixes(settings.palette, list(mixes))
+    layer_list = _layers(eff, sections)
+    pitch = eff.print.line_width_mm / 2.0
+    return Toolpath(
+        layer_list, planned, np.zeros((0, 2)), round(width_mm, 6), round(height_mm, 6),
+        eff.print.line_width_mm, pitch, _toolpath_stats(layer_list),
+    )  # fmt: skip
+
+
 def retraction_ladder(
     settings: Settings,
     *,
@@ -195,13 +227,7 @@ def retraction_ladder(
     """
     eff = _calibration_settings(settings, layers)
     pts = _positive_points(points, "points")
-    lengths = (settings.retraction.length_mm,) if lengths_mm is None else tuple(lengths_mm)
-    if not lengths or any(not 0 < length <= 20 for length in lengths):
-        raise ConfigError("lengths_mm", "retraction lengths must be within (0, 20] mm")
-    if spacing_mm <= 2.0:
-        raise ConfigError("spacing_mm", "must exceed 2 mm, or the travels are not retracted")
-    if not 1 <= squares <= 20:
-        raise ConfigError("squares", "must be within 1..20")
+    lengths = _retraction_lengths(settings, lengths_mm, spacing_mm, squares)
     chosen = _find_mix(settings, mix) if mix else settings.palette.mixes[0]
     pitch = eff.print.line_width_mm / 2.0
     side = max(8, int(round(square_mm / pitch)))
@@ -226,12 +252,7 @@ def retraction_ladder(
         ]
         boxes.append((0.0, y0, width, y0 + side_mm))
 
-    planned = plan_mixes(settings.palette, [chosen])
-    layer_list = _layers(eff, (Section(0, tuple(paths)),))
-    toolpath = Toolpath(
-        layer_list, planned, np.zeros((0, 2)), round(width, 6), round(height, 6),
-        eff.print.line_width_mm, pitch, _toolpath_stats(layer_list),
-    )  # fmt: skip
+    toolpath = _ladder_toolpath(settings, eff, [chosen], (Section(0, tuple(paths)),), width, height)
     transform = bed_transform(toolpath, eff)
     key = []
     comments = [
@@ -272,6 +293,59 @@ def _default_pair(settings: Settings, kind: str) -> tuple[Mix, Mix]:
     target = blends[0]
     source = singles[0] if singles else blends[1]
     return source, target
+
+
+def _switch_pair(settings: Settings, kind: str, mixes: tuple[str, str] | None) -> tuple[Mix, Mix]:
+    """Mixes A and B of a switch ladder: the ones named, checked against ``kind``, or the defaults."""
+    if not mixes:
+        return _default_pair(settings, kind)
+    a, b = (_find_mix(settings, name) for name in mixes)
+    if a.name == b.name:
+        raise ConfigError("mixes", "the two mixes must differ")
+    if _is_blend(b) != (kind == "blend"):
+        want = "a blend" if kind == "blend" else "a single filament"
+        raise ConfigError("mixes", f"the {kind} ladder switches into {want}; {b.name} is not")
+    return a, b
+
+
+def _switch_key(
+    kind: str,
+    a: Mix,
+    b: Mix,
+    pts: tuple[int, ...],
+    beds: list[Any],
+    eff: Settings,
+) -> tuple[list[dict[str, Any]], list[str]]:
+    """The switch ladder's key rows and G-code comments, one per row on the bed."""
+    pitch = eff.print.line_width_mm / 2.0
+    setting = _switch_setting(kind)
+    key = []
+    comments = [
+        f"CALIBRATION: switch-ahead ladder ({kind}), {a.name} to {b.name}, {len(pts)} rows; each row: "
+        f"ticks, lead-in and square of {a.name}, then a square of {b.name}; row n has n ticks"
+    ]
+    for r, (p, bed) in enumerate(zip(pts, beds)):
+        volume = transition_volume_mm3(p, eff, pitch)
+        key.append(
+            {
+                "row": r + 1,
+                "ticks": r + 1,
+                "points": p,
+                "from": a.name,
+                "to": b.name,
+                "transition_volume_mm3": round(volume, 4),
+                "bed_mm": bed,
+                "apply": {setting: p},
+            }
+        )
+        comments.append(
+            f"ROW:{r + 1} switch {p} points ahead ({volume:.3f} mm3) at Y{bed[1]:.2f}..{bed[3]:.2f}"
+        )
+    return key, comments
+
+
+def _switch_setting(kind: str) -> str:
+    return "switch_ahead.points_single" if kind == "single" else "switch_ahead.points_mixed"
 
 
 def switch_ladder(
@@ -324,15 +398,7 @@ def switch_ladder(
         raise ConfigError("kind", f"must be single or blend, got {kind!r}")
     eff = _calibration_settings(settings, layers)
     pts = _positive_points(points, "points")
-    if mixes:
-        a, b = (_find_mix(settings, name) for name in mixes)
-        if a.name == b.name:
-            raise ConfigError("mixes", "the two mixes must differ")
-        if _is_blend(b) != (kind == "blend"):
-            want = "a blend" if kind == "blend" else "a single filament"
-            raise ConfigError("mixes", f"the {kind} ladder switches into {want}; {b.name} is not")
-    else:
-        a, b = _default_pair(settings, kind)
+    a, b = _switch_pair(settings, kind, mixes)
     pitch = eff.print.line_width_mm / 2.0
     side = max(8, int(round(square_mm / pitch)))
     lead = max(6, int(round(lead_mm / pitch)))
@@ -361,37 +427,10 @@ def switch_ladder(
         sections += [Section(0, a_paths, switch_points=p), Section(1, b_paths, switch_points=0)]
         boxes.append((0.0, y0, width, y0 + side_mm))
 
-    planned = plan_mixes(settings.palette, [a, b])
-    layer_list = _layers(eff, tuple(sections))
-    toolpath = Toolpath(
-        layer_list, planned, np.zeros((0, 2)), round(width, 6), round(height, 6),
-        eff.print.line_width_mm, pitch, _toolpath_stats(layer_list),
-    )  # fmt: skip
+    toolpath = _ladder_toolpath(settings, eff, [a, b], tuple(sections), width, height)
     transform = bed_transform(toolpath, eff)
-    setting = "switch_ahead.points_single" if kind == "single" else "switch_ahead.points_mixed"
-    key = []
-    comments = [
-        f"CALIBRATION: switch-ahead ladder ({kind}), {a.name} to {b.name}, {n} rows; each row: "
-        f"ticks, lead-in and square of {a.name}, then a square of {b.name}; row n has n ticks"
-    ]
-    for r, (p, box) in enumerate(zip(pts, boxes)):
-        bed = bed_box(transform, *box)
-        volume = transition_volume_mm3(p, eff, pitch)
-        key.append(
-            {
-                "row": r + 1,
-                "ticks": r + 1,
-                "points": p,
-                "from": a.name,
-                "to": b.name,
-                "transition_volume_mm3": round(volume, 4),
-                "bed_mm": bed,
-                "apply": {setting: p},
-            }
-        )
-        comments.append(
-            f"ROW:{r + 1} switch {p} points ahead ({volume:.3f} mm3) at Y{bed[1]:.2f}..{bed[3]:.2f}"
-        )
+    setting = _switch_setting(kind)
+    key, comments = _switch_key(kind, a, b, pts, [bed_box(transform, *box) for box in boxes], eff)
     summary = {"rows": n, "kind": kind, "from": a.name, "to": b.name, "layers": layers,
                "size_mm": [toolpath.width_mm, toolpath.height_mm], "setting": setting}  # fmt: skip
     return CalibrationJob("switch", toolpath, eff, tuple(key), tuple(comments), summary)
