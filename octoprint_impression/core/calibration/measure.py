@@ -287,6 +287,40 @@ def _parse_reference(text: str) -> tuple[str, tuple[float, float, float]]:
         raise ConfigError("reference_color", str(exc)) from None
 
 
+def _given_corners(corners: np.ndarray | Sequence[Sequence[float]]) -> np.ndarray:
+    """The user's four corners as a float ``(4, 2)`` array, checked."""
+    pts = np.asarray(corners, float)
+    if pts.shape != (4, 2) or not np.all(np.isfinite(pts)):
+        raise ConfigError("corners", "need four (x, y) points")
+    if abs(cv2.contourArea(pts.astype(np.float32))) < 16:
+        raise ImageError("the four corners do not enclose an area; click the card's corners")
+    return pts
+
+
+def _square_rows(
+    layout: CardLayout,
+    labs: np.ndarray,
+    pixels: Sequence[int],
+    expected: np.ndarray,
+) -> list[dict[str, Any]]:
+    """One row of the measurement per square: its colour read, expected and their ΔE00."""
+    squares = []
+    for sq, lab, n_px, exp in zip(layout.squares, labs, pixels, expected):
+        squares.append(
+            {
+                "index": sq.index,
+                "name": sq.name,
+                "ratios": [float(r) for r in sq.ratios],
+                "lab": [round(float(v), 2) for v in lab],
+                "hex": color.lab_to_hex(lab),
+                "expected_lab": [round(float(v), 2) for v in exp],
+                "delta_e00": round(float(color.delta_e00(lab, exp)), 2),
+                "pixels": int(n_px),
+            }
+        )
+    return squares
+
+
 def measure_photo(
     image: np.ndarray,
     layout: CardLayout,
@@ -335,14 +369,7 @@ def measure_photo(
     """
     rgb = _as_uint8(image)
     found = corners is None
-    if found:
-        pts = find_card(rgb)
-    else:
-        pts = np.asarray(corners, float)
-        if pts.shape != (4, 2) or not np.all(np.isfinite(pts)):
-            raise ConfigError("corners", "need four (x, y) points")
-        if abs(cv2.contourArea(pts.astype(np.float32))) < 16:
-            raise ImageError("the four corners do not enclose an area; click the card's corners")
+    pts = find_card(rgb) if corners is None else _given_corners(corners)
     m = MARGIN_MM * PX_PER_MM
     ww = int(round(layout.width_mm * PX_PER_MM + 2 * m))
     hh = int(round(layout.height_mm * PX_PER_MM + 2 * m))
@@ -366,29 +393,14 @@ def measure_photo(
         valid = cv2.warpPerspective(valid_src, h_mat, (ww, hh), flags=cv2.INTER_NEAREST) > 0
         results.append((k, cand, warped, valid, *_read(warped, valid, square_masks, ref_mask,
                                                          reference_color)))  # fmt: skip
-    scores = []
-    for res in results:
-        labs = res[4]
-        scores.append(float(np.mean(color.delta_e00(labs, expected))))
+    # The orientation whose squares read closest to what the card should show.
+    scores = [float(np.mean(color.delta_e00(res[4], expected))) for res in results]
     best = int(np.argmin(scores))
     ordered = sorted(scores)
     margin = round(ordered[1] - ordered[0], 2) if len(ordered) > 1 else None
     k, cand, warped, valid, labs, pixels, ref_srgb, target, gains = results[best]
 
-    squares = []
-    for sq, lab, n_px, exp in zip(layout.squares, labs, pixels, expected):
-        squares.append(
-            {
-                "index": sq.index,
-                "name": sq.name,
-                "ratios": [float(r) for r in sq.ratios],
-                "lab": [round(float(v), 2) for v in lab],
-                "hex": color.lab_to_hex(lab),
-                "expected_lab": [round(float(v), 2) for v in exp],
-                "delta_e00": round(float(color.delta_e00(lab, exp)), 2),
-                "pixels": int(n_px),
-            }
-        )
+    squares = _square_rows(layout, labs, pixels, expected)
     lin = color.srgb_to_linear(warped.astype(np.float64) / 255.0) * gains
     balanced = np.clip(np.rint(color.linear_to_srgb(np.clip(lin, 0, 1)) * 255), 0, 255)
     balanced[~valid] = 0
