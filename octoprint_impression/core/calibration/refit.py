@@ -106,6 +106,53 @@ def _from_params(theta: np.ndarray) -> np.ndarray:
     return _LO + (1.0 - _LO) / (1.0 + np.exp(-theta))
 
 
+def _measured_targets(
+    palette: PaletteParams,
+    measured: Mapping[str, str | Sequence[float]] | None,
+    by_name: Mapping[str, Mix],
+) -> tuple[list[str], np.ndarray]:
+    """The measured mixes' names and CIELAB (default: the palette's stored measurements)."""
+    if measured is None:
+        measured = {m.name: m.measured_color for m in palette.mixes if m.measured_color}
+    if not measured:
+        raise ConfigError("palette.mixes", "no measured colour to refit the mixing model to")
+    names = list(measured)
+    for name in names:
+        if name not in by_name:
+            raise ConfigError("palette.mixes", f"no mix named {name!r} in the palette")
+    return names, np.array([as_lab(measured[n], n) for n in names])
+
+
+def _mix_rows(
+    names: Sequence[str],
+    target: np.ndarray,
+    mixes: Sequence[Mix],
+    before: PaletteParams,
+    after: PaletteParams,
+) -> tuple[list[dict[str, Any]], list[float], list[float]]:
+    """Each measured mix's colour as predicted before and after the refit, and the ΔE00s."""
+    rows: list[dict[str, Any]] = []
+    before_all, after_all = [], []
+    for name, lab, mix in zip(names, target, mixes):
+        lab_b = np.array(predict_lab(before, mix.ratios))
+        lab_a = np.array(predict_lab(after, mix.ratios))
+        de_b = float(color.delta_e00(lab_b, lab))
+        de_a = float(color.delta_e00(lab_a, lab))
+        before_all.append(de_b)
+        after_all.append(de_a)
+        rows.append(
+            {
+                "name": name,
+                "measured_lab": [round(float(v), 2) for v in lab],
+                "before_lab": [round(float(v), 2) for v in lab_b],
+                "after_lab": [round(float(v), 2) for v in lab_a],
+                "before_delta_e00": round(de_b, 2),
+                "after_delta_e00": round(de_a, 2),
+            }
+        )
+    return rows, before_all, after_all
+
+
 def refit_palette(
     palette: PaletteParams,
     measured: Mapping[str, str | Sequence[float]] | None = None,
@@ -141,15 +188,7 @@ def refit_palette(
     """
     by_name = {m.name: m for m in extra_mixes}
     by_name.update({m.name: m for m in palette.mixes})
-    if measured is None:
-        measured = {m.name: m.measured_color for m in palette.mixes if m.measured_color}
-    if not measured:
-        raise ConfigError("palette.mixes", "no measured colour to refit the mixing model to")
-    names = list(measured)
-    for name in names:
-        if name not in by_name:
-            raise ConfigError("palette.mixes", f"no mix named {name!r} in the palette")
-    target = np.array([as_lab(measured[n], n) for n in names])
+    names, target = _measured_targets(palette, measured, by_name)
     ratios = np.array([by_name[n].ratios for n in names], float)
 
     typed = np.array(
@@ -180,27 +219,10 @@ def refit_palette(
         palette,
         inlets=tuple(Inlet(i.name, h) for i, h in zip(palette.inlets, hexes)),
     )
-    mixes = []
-    before_all, after_all = [], []
     # The prior's own figures: a calibrated palette is exact at its measurements.
-    prior_before, prior_after = uncalibrated(palette), uncalibrated(new_palette)
-    for name, lab in zip(names, target):
-        before = np.array(predict_lab(prior_before, by_name[name].ratios))
-        after = np.array(predict_lab(prior_after, by_name[name].ratios))
-        de_b = float(color.delta_e00(before, lab))
-        de_a = float(color.delta_e00(after, lab))
-        before_all.append(de_b)
-        after_all.append(de_a)
-        mixes.append(
-            {
-                "name": name,
-                "measured_lab": [round(float(v), 2) for v in lab],
-                "before_lab": [round(float(v), 2) for v in before],
-                "after_lab": [round(float(v), 2) for v in after],
-                "before_delta_e00": round(de_b, 2),
-                "after_delta_e00": round(de_a, 2),
-            }
-        )
+    mixes, before_all, after_all = _mix_rows(
+        names, target, [by_name[n] for n in names], uncalibrated(palette), uncalibrated(new_palette)
+    )
     inlets = tuple(
         {"name": i.name, "before_hex": i.color, "after_hex": h}
         for i, h in zip(palette.inlets, hexes)
