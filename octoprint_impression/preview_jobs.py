@@ -20,13 +20,13 @@ import logging
 import os
 import threading
 import time
-import uuid
 from collections import OrderedDict
 from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
 from typing import Any
 
-from .worker import WarmWorker, WorkerCancelled, WorkerError, WorkerJob
+from .job_manager import JOB_TIME_LIMIT_S, BackgroundJob, JobManager, new_job_id
+from .worker import WarmWorker, WorkerJob
 
 __all__ = ["PreviewCache", "PreviewJob", "PreviewManager"]
 
@@ -36,9 +36,8 @@ CACHE_CAP_BYTES = 64 * 1024 * 1024
 _KEEP_FINISHED = 64
 #: Previews computed at the same time (each one is a full pipeline run).
 _MAX_CONCURRENT = 1
-#: A preview running longer than this is stopped and fails (a Raspberry Pi runs a
-#: 200 mm painting in about a minute; anything far beyond it only blocks the queue).
-PREVIEW_TIME_LIMIT_S = 300.0
+#: A preview running longer than this is stopped and fails.
+PREVIEW_TIME_LIMIT_S = JOB_TIME_LIMIT_S
 #: The parts of a preview in the order they become ready (``core.preview_payload.PARTS``).
 PARTS = ("plan", "toolpath", "stats", "intents", "predicted")
 
@@ -98,16 +97,8 @@ class PreviewCache:
 
 
 @dataclass
-class PreviewJob:
-    id: str
-    key: str
-    status: str = "queued"  # queued → running → done | failed | cancelled
-    progress: float = 0.0
-    error: str | None = None
-    result: dict[str, Any] | None = None
-    finished_at: float | None = None
-    worker: WorkerJob | None = field(default=None, repr=False)
-    cancel_requested: bool = False
+class PreviewJob(BackgroundJob):
+    key: str = ""
     source_path: str | None = None
     #: The parts of the result that are ready, by name (see :data:`PARTS`).
     parts: dict[str, dict[str, Any]] = field(default_factory=dict)
@@ -116,15 +107,8 @@ class PreviewJob:
 
     def as_dict(self, have: Collection[str] = ()) -> dict[str, Any]:
         """The job's state; while running, the ready parts except those in ``have``."""
-        status = "running" if self.status == "queued" else self.status
-        body: dict[str, Any] = {
-            "job": self.id,
-            "status": status,
-            "progress": round(self.progress, 4),
-            "error": self.error,
-            "result": self.result,
-        }
-        if status == "running":
+        body = super().as_dict()
+        if body["status"] == "running":
             parts = dict(self.parts)  # a snapshot: the worker thread adds to it
             body["ready"] = [name for name in self.expected if name in parts]
             body["parts"] = {k: v for k, v in parts.items() if k not in have}
@@ -132,7 +116,7 @@ class PreviewJob:
         return body
 
 
-class PreviewManager:
+class PreviewManager(JobManager[PreviewJob]):
     """Starts, tracks and caches preview jobs.
 
     Parameters
@@ -151,6 +135,10 @@ class PreviewManager:
         the job's thread).
     """
 
+    noun = "preview"
+    slots = _MAX_CONCURRENT
+    keep_finished = _KEEP_FINISHED
+
     def __init__(
         self,
         on_done: Callable[[PreviewJob], None],
@@ -159,14 +147,9 @@ class PreviewManager:
         warm: WarmWorker | None = None,
         on_part: Callable[[PreviewJob, str], None] | None = None,
     ) -> None:
-        self._on_done = on_done
+        super().__init__(logger, on_done, time_limit_s)
         self._on_part = on_part
-        self.time_limit_s = time_limit_s
-        self._logger = logger
         self.cache = PreviewCache()
-        self._jobs: OrderedDict[str, PreviewJob] = OrderedDict()
-        self._lock = threading.Lock()
-        self._slots = threading.BoundedSemaphore(_MAX_CONCURRENT)
         # Previews come in bursts (a slider moved); keep their child warm.
         self.warm = warm if warm is not None else WarmWorker()
 
@@ -184,7 +167,7 @@ class PreviewManager:
         """
         options = dict(options or {})
         key = cache_key(abs_path, settings_tree, options)
-        job = PreviewJob(id=uuid.uuid4().hex, key=key, source_path=source.get("path"))
+        job = PreviewJob(id=new_job_id(), key=key, source_path=source.get("path"))
         if not options.get("compare_intents"):
             job.expected = tuple(p for p in PARTS if p != "intents")
         # The newest preview of a file replaces those still waiting for it: when a
@@ -200,64 +183,20 @@ class PreviewManager:
             job.finished_at = time.monotonic()
             self._remember(job)
             return job
-        self._remember(job)
-        thread = threading.Thread(
-            target=self._run,
-            args=(job, abs_path, settings_tree, source, options),
-            name=f"impression-preview-{job.id[:8]}",
-            daemon=True,
-        )
-        thread.start()
-        return job
-
-    def get(self, job_id: str) -> PreviewJob | None:
-        with self._lock:
-            return self._jobs.get(job_id)
-
-    def cancel(self, job_id: str) -> PreviewJob | None:
-        with self._lock:
-            job = self._jobs.get(job_id)
-            if job is None:
-                return None
-            job.cancel_requested = True
-            worker = job.worker
-        if worker is not None:
-            worker.cancel()
-        return job
+        request = {**options, "image": abs_path, "settings": settings_tree}
+        return self._start(job, {"worker": request, "source": source})
 
     def keep_warm(self) -> None:
         """The Impression tab is open: keep the worker warm (started and loaded) for its previews."""
         self.warm.keep_warm()
 
     def shutdown(self) -> None:
-        with self._lock:
-            jobs = list(self._jobs.values())
-        for job in jobs:
-            job.cancel_requested = True
-            if job.worker is not None:
-                job.worker.cancel()
+        super().shutdown()
         self.warm.close()
 
     # ------------------------------------------------------------------ internals
 
-    def _remember(self, job: PreviewJob) -> None:
-        with self._lock:
-            self._jobs[job.id] = job
-            finished = [j for j in self._jobs.values() if j.finished_at is not None]
-            for old in finished[: max(0, len(finished) - _KEEP_FINISHED)]:
-                self._jobs.pop(old.id, None)
-
-    def _run(
-        self,
-        job: PreviewJob,
-        abs_path: str,
-        settings_tree: dict[str, Any],
-        source: dict[str, Any],
-        options: dict[str, Any],
-    ) -> None:
-        def on_progress(fraction: float) -> None:
-            job.progress = max(job.progress, min(1.0, fraction))
-
+    def _worker_job(self, job: PreviewJob, request: dict[str, Any]) -> WorkerJob:
         def on_part(name: str, data: dict[str, Any]) -> None:
             job.parts[name] = data
             if self._on_part is not None:
@@ -266,70 +205,18 @@ class PreviewManager:
                 except Exception:
                     self._logger.exception("Preview part callback failed")
 
-        worker = WorkerJob(
+        return WorkerJob(
             "preview",
-            {**options, "image": abs_path, "settings": settings_tree},
-            on_progress=on_progress,
+            request["worker"],
+            on_progress=self._progress(job),
             warm=self.warm,
             on_part=on_part,
         )
-        with self._lock:
-            job.worker = worker
-        # Set by the time limit's timer; the cancel it causes then fails the job.
-        expired = _CancellingEvent(worker)
-        try:
-            while not self._slots.acquire(timeout=0.2):
-                if job.cancel_requested:
-                    raise WorkerCancelled()
-            try:
-                if job.cancel_requested:
-                    raise WorkerCancelled()
-                job.status = "running"
-                started = time.monotonic()
-                limit = threading.Timer(self.time_limit_s, expired.set)
-                limit.daemon = True
-                limit.start()
-                try:
-                    result = worker.run()
-                finally:
-                    limit.cancel()
-                self._logger.info(
-                    "Preview of %s took %.1f s", source.get("path"), time.monotonic() - started
-                )
-            finally:
-                self._slots.release()
-            self.cache.put(job.key, result)
-            job.result = dict(result, source=source)
-            job.progress = 1.0
-            job.status = "done"
-            job.parts = {}  # the result holds them all
-        except WorkerCancelled:
-            if expired.is_set() and not job.cancel_requested:
-                job.status = "failed"
-                job.error = f"the preview took longer than {self.time_limit_s:g} s and was stopped"
-            else:
-                job.status = "cancelled"
-        except WorkerError as exc:
-            job.status, job.error = "failed", str(exc)
-        except Exception as exc:
-            self._logger.exception("Preview job %s failed", job.id)
-            job.status, job.error = "failed", f"internal error ({type(exc).__name__})"
-        finally:
-            job.finished_at = time.monotonic()
-            job.worker = None
-            try:
-                self._on_done(job)
-            except Exception:
-                self._logger.exception("Preview completion callback failed")
 
+    def _finished(self, job: PreviewJob, result: dict[str, Any], request: dict[str, Any]) -> None:
+        self.cache.put(job.key, result)
+        job.result = dict(result, source=request["source"])
+        job.parts = {}  # the result holds them all
 
-class _CancellingEvent(threading.Event):
-    """An event that cancels a worker job when set (the preview time limit)."""
-
-    def __init__(self, worker: WorkerJob) -> None:
-        super().__init__()
-        self._worker = worker
-
-    def set(self) -> None:
-        super().set()
-        self._worker.cancel()
+    def _describe(self, job: PreviewJob) -> str:
+        return f"Preview of {job.source_path}"
