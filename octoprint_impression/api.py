@@ -44,7 +44,8 @@ from flask_babel import gettext
 from octoprint.access.permissions import Permissions
 
 from . import settings as plugin_settings
-from .calibration_api import CALIBRATION_COMMANDS, worker_error_response
+from .api_errors import api_error, worker_error
+from .calibration_api import CALIBRATION_COMMANDS
 from .core.config import DIALECTS, field_schema, settings_from_dict, settings_to_dict
 from .core.errors import ConfigError
 from .slicer import PROFILE_KEYS, build_settings
@@ -107,10 +108,6 @@ def dialects() -> list[dict[str, str]]:
     ]
 
 
-def _error(code: int, message: str) -> Any:
-    flask.abort(code, description=message)
-
-
 class SlicingEvents:
     """The last slicing events per G-code target, for polling clients and tests."""
 
@@ -163,7 +160,7 @@ class ImpressionApi:
     @staticmethod
     def _require(permission: Any) -> None:
         if not permission.can():
-            _error(403, gettext("You do not have the permission for this."))
+            api_error(403, gettext("You do not have the permission for this."))
 
     @staticmethod
     def _preview_permission() -> Any:
@@ -175,25 +172,25 @@ class ImpressionApi:
     def resolve_image(self, path: Any) -> tuple[str, str]:
         """``(storage path, absolute path)`` of an uploaded local image, or abort."""
         if not isinstance(path, str) or not path.strip():
-            _error(400, gettext("A file path is required."))
+            api_error(400, gettext("A file path is required."))
         clean = path.strip().replace("\\", "/").lstrip("/")
         parts = clean.split("/")
         if any(p in ("", ".", "..") for p in parts) or "\x00" in clean:
-            _error(400, gettext("Invalid file path."))
+            api_error(400, gettext("Invalid file path."))
         clean = posixpath.normpath(clean)
         fm = self._plugin._file_manager
         try:
             exists = fm.file_exists("local", clean)
             absolute = fm.path_on_disk("local", clean)
         except Exception:
-            _error(400, gettext("Invalid file path."))
+            api_error(400, gettext("Invalid file path."))
         if not exists:
-            _error(404, gettext("No such file: %(path)s", path=clean))
+            api_error(404, gettext("No such file: %(path)s", path=clean))
         if not octoprint.filemanager.valid_file_type(clean, type="image"):
-            _error(400, gettext("Not an image file: %(path)s", path=clean))
+            api_error(400, gettext("Not an image file: %(path)s", path=clean))
         base = os.path.realpath(self._plugin._settings.global_get_basefolder("uploads"))
         if not os.path.realpath(absolute).startswith(base + os.sep):
-            _error(400, gettext("Invalid file path."))
+            api_error(400, gettext("Invalid file path."))
         return clean, absolute
 
     # ------------------------------------------------------------------ GET
@@ -203,7 +200,7 @@ class ImpressionApi:
             self._require(self._preview_permission())
             job = self._plugin.previews.get(request.args["job"])
             if job is None:
-                _error(404, gettext("No such preview job."))
+                api_error(404, gettext("No such preview job."))
             # ``have``: the parts of a running preview the client holds already
             have = {p for p in request.args.get("have", "").split(",") if p}
             return flask.jsonify(job.as_dict(have))
@@ -211,13 +208,13 @@ class ImpressionApi:
             self._require(Permissions.SLICE)
             entry = self._plugin.slicing_events.get(request.args["slicing"])
             if entry is None:
-                _error(404, gettext("No slicing job known for this file."))
+                api_error(404, gettext("No slicing job known for this file."))
             return flask.jsonify(entry)
         if "suggestion" in request.args:
             self._require(self._preview_permission())
             job = self._plugin.suggestions.get(request.args["suggestion"])
             if job is None:
-                _error(404, gettext("No such suggestion job."))
+                api_error(404, gettext("No such suggestion job."))
             return flask.jsonify(job.as_dict())
         if "delivery" in request.args:
             return self._get_delivery(request.args)
@@ -241,7 +238,7 @@ class ImpressionApi:
             return self._plugin.calibration.on_command(command, data)
         handler = getattr(self, f"_cmd_{command}", None)
         if handler is None:
-            _error(400, gettext("Unknown command."))
+            api_error(400, gettext("Unknown command."))
         return handler(data)
 
     def _cmd_colors(self, data: dict[str, Any]) -> Any:
@@ -251,32 +248,27 @@ class ImpressionApi:
                 "palette"
             ]
         except ConfigError as exc:
-            return flask.make_response(flask.jsonify({"error": str(exc)}), 400)
+            api_error(400, str(exc))
         try:
             return flask.jsonify(self._plugin.run_worker_job("colors", {"palette": palette}))
         except (WorkerError, WorkerCancelled) as exc:
-            return worker_error_response(exc)
+            worker_error(exc)
 
     def _cmd_preview(self, data: dict[str, Any]) -> Any:
         self._require(self._preview_permission())
         path, absolute = self.resolve_image(data.get("path"))
         overrides = data.get("overrides") or {}
         if not isinstance(overrides, dict) or not all(isinstance(k, str) for k in overrides):
-            return flask.make_response(
-                flask.jsonify({"error": gettext("overrides must map setting names to values")}),
-                400,
-            )
+            api_error(400, gettext("overrides must map setting names to values"))
         compare = data.get("compare_intents", False)
         if not isinstance(compare, bool):
-            return flask.make_response(
-                flask.jsonify({"error": gettext("compare_intents must be true or false")}), 400
-            )
+            api_error(400, gettext("compare_intents must be true or false"))
         try:
             settings = build_settings(
                 self._stored(), overrides, self._plugin.current_printer_profile()
             )
         except ConfigError as exc:
-            return flask.make_response(flask.jsonify({"error": str(exc)}), 400)
+            api_error(400, str(exc))
         source = {
             "path": path,
             "download_url": flask.url_for("index") + "downloads/files/local/" + quote(path),
@@ -302,7 +294,7 @@ class ImpressionApi:
         self._require(self._preview_permission())
         job = self._plugin.previews.cancel(str(data.get("job")))
         if job is None:
-            _error(404, gettext("No such preview job."))
+            api_error(404, gettext("No such preview job."))
         return flask.jsonify({"job": job.id, "status": job.as_dict()["status"]})
 
     def _cmd_suggest(self, data: dict[str, Any]) -> Any:
@@ -314,17 +306,13 @@ class ImpressionApi:
         try:
             settings = build_settings(self._stored(), {}, self._plugin.current_printer_profile())
         except ConfigError as exc:
-            return flask.make_response(flask.jsonify({"error": str(exc)}), 400)
+            api_error(400, str(exc))
         inlets = data.get("inlets") or len(settings.palette.inlets)
         top = data.get("top") or 5
         if not isinstance(inlets, int) or not 2 <= inlets <= 5:
-            return flask.make_response(
-                flask.jsonify({"error": gettext("The inlet count must be 2 to 5.")}), 400
-            )
+            api_error(400, gettext("The inlet count must be 2 to 5."))
         if not isinstance(top, int) or not 1 <= top <= 10:
-            return flask.make_response(
-                flask.jsonify({"error": gettext("top must be a whole number from 1 to 10.")}), 400
-            )
+            api_error(400, gettext("top must be a whole number from 1 to 10."))
         if len(settings.spools) < inlets:
             # Too few spools of the user's own: rank the starter list (common
             # PLA colours); the result says so (stats.starter).
@@ -344,9 +332,9 @@ class ImpressionApi:
         self._require(Permissions.SLICE)
         gcode = data.get("gcode")
         if not isinstance(gcode, str):
-            _error(400, gettext("A G-code path is required."))
+            api_error(400, gettext("A G-code path is required."))
         if not self._plugin.cancel_slicing_of(gcode):
-            _error(404, gettext("No slicing job runs for this file."))
+            api_error(404, gettext("No slicing job runs for this file."))
         return flask.jsonify({"gcode": gcode, "status": "cancelling"})
 
     # ------------------------------------------------------------------ delivery
@@ -354,23 +342,23 @@ class ImpressionApi:
     @staticmethod
     def _clean_gcode_path(path: Any) -> str:
         if not isinstance(path, str) or not path.strip():
-            _error(400, gettext("A file path is required."))
+            api_error(400, gettext("A file path is required."))
         clean = path.strip().replace("\\", "/").lstrip("/")
         if any(p in ("", ".", "..") for p in clean.split("/")) or "\x00" in clean:
-            _error(400, gettext("Invalid file path."))
+            api_error(400, gettext("Invalid file path."))
         if not octoprint.filemanager.valid_file_type(clean, type="gcode"):
-            _error(400, gettext("Not a G-code file: %(path)s", path=clean))
+            api_error(400, gettext("Not a G-code file: %(path)s", path=clean))
         return clean
 
     def _delivery_body(self, call: Any) -> Any:
         try:
             return call()
         except FileNotFoundError as exc:
-            _error(404, gettext("No such file: %(path)s", path=str(exc)))
+            api_error(404, gettext("No such file: %(path)s", path=str(exc)))
         except LookupError as exc:
-            _error(400, gettext("No such printer profile: %(id)s", id=str(exc)))
+            api_error(400, gettext("No such printer profile: %(id)s", id=str(exc)))
         except ConfigError as exc:
-            return flask.make_response(flask.jsonify({"error": str(exc)}), 400)
+            api_error(400, str(exc))
 
     def _get_delivery(self, args: Any) -> Any:
         self._require(self._preview_permission())
@@ -391,7 +379,7 @@ class ImpressionApi:
         clean = self._clean_gcode_path(path)
         fm = self._plugin._file_manager
         if not fm.file_exists("local", clean):
-            _error(404, gettext("No such file: %(path)s", path=clean))
+            api_error(404, gettext("No such file: %(path)s", path=clean))
         sections, size = mix_sections(fm.path_on_disk("local", clean))
         return flask.jsonify(
             {
@@ -407,7 +395,7 @@ class ImpressionApi:
         self._require(Permissions.SETTINGS)
         fix = data.get("fix")
         if fix not in FIXES:
-            _error(400, gettext("Unknown fix; use one of: %(fixes)s", fixes=", ".join(FIXES)))
+            api_error(400, gettext("Unknown fix; use one of: %(fixes)s", fixes=", ".join(FIXES)))
         resume = bool(data.get("resume"))
         if resume:
             self._require(Permissions.PRINT)
@@ -436,7 +424,5 @@ def refuse_non_object_commands() -> Any:
     except Exception:  # not JSON at all: OctoPrint answers 400 itself
         return None
     if not isinstance(data, dict):
-        return flask.make_response(
-            flask.jsonify({"error": gettext("Expected a JSON object with a command.")}), 400
-        )
+        api_error(400, gettext("Expected a JSON object with a command."))
     return None

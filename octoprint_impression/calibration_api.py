@@ -33,13 +33,14 @@ import datetime as _dt
 import json
 import os
 import tempfile
-from typing import Any
+from typing import Any, NoReturn
 
 import flask
 from flask_babel import gettext
 from octoprint.access.permissions import Permissions
 
 from . import settings as plugin_settings
+from .api_errors import api_error, worker_error
 from .core.config import apply_overrides, settings_from_dict, settings_to_dict
 from .core.errors import ConfigError, ImpressionError
 from .core.fileio import atomic_output
@@ -83,18 +84,6 @@ def _grid_mix(value: Any) -> bool:
     )
 
 
-def _json_error(code: int, message: str) -> Any:
-    return flask.make_response(flask.jsonify({"error": message}), code)
-
-
-def worker_error_response(exc: Exception) -> Any:
-    """The answer to a worker job that did not finish (400 when the input was at fault)."""
-    if isinstance(exc, WorkerCancelled):
-        return _json_error(503, gettext("OctoPrint is shutting down."))
-    code = 500 if getattr(exc, "internal", True) else 400
-    return _json_error(code, str(exc))
-
-
 class CalibrationApi:
     """Calibration handlers; ``plugin`` gives the injected OctoPrint services."""
 
@@ -108,8 +97,8 @@ class CalibrationApi:
         return all(p.can() for p in permissions)
 
     @staticmethod
-    def _denied() -> Any:
-        return _json_error(403, gettext("You do not have the permission for this."))
+    def _denied() -> NoReturn:
+        api_error(403, gettext("You do not have the permission for this."))
 
     @staticmethod
     def _preview_permission() -> Any:
@@ -153,11 +142,11 @@ class CalibrationApi:
         try:
             return handler(data)
         except ConfigError as exc:
-            return _json_error(400, str(exc))
+            api_error(400, str(exc))
         except ImpressionError as exc:
-            return _json_error(400, str(exc))
+            api_error(400, str(exc))
         except (WorkerError, WorkerCancelled) as exc:
-            return worker_error_response(exc)
+            worker_error(exc)
 
     def _cmd_job(self, data: dict[str, Any]) -> Any:
         want_print = data.get("print") is True
@@ -165,21 +154,17 @@ class CalibrationApi:
         if want_print:
             needed.append(Permissions.PRINT)
         if not self._allowed(*needed):
-            return self._denied()
+            self._denied()
         kind = data.get("kind")
         if kind not in KINDS:
-            return _json_error(
-                400, gettext("kind: expected one of %(kinds)s", kinds=", ".join(KINDS))
-            )
+            api_error(400, gettext("kind: expected one of %(kinds)s", kinds=", ".join(KINDS)))
         path = f"{FOLDER}/{kind}.gcode"
         printer = self._plugin._printer
         if want_print and not (printer.is_operational() and not printer.is_printing()):
-            return _json_error(
-                409, gettext("The printer is not connected or busy: connect it first.")
-            )
+            api_error(409, gettext("The printer is not connected or busy: connect it first."))
         job_file = (printer.get_current_job() or {}).get("file") or {}
         if job_file.get("path") == path and (printer.is_printing() or printer.is_paused()):
-            return _json_error(409, gettext("This calibration file is being printed."))
+            api_error(409, gettext("This calibration file is being printed."))
 
         from .slicer import build_settings
 
@@ -261,7 +246,7 @@ class CalibrationApi:
 
     def _cmd_state(self, data: dict[str, Any]) -> Any:
         if not self._allowed(self._preview_permission()):
-            return self._denied()
+            self._denied()
         settings = self._current()
         compared = self._plugin.run_worker_job(
             "calibration_compare", {"settings": settings_to_dict(settings)}
@@ -278,13 +263,13 @@ class CalibrationApi:
 
     def _cmd_apply(self, data: dict[str, Any]) -> Any:
         if not self._allowed(Permissions.SETTINGS):
-            return self._denied()
+            self._denied()
         values = data.get("settings")
         if not isinstance(values, dict) or not values:
-            return _json_error(400, gettext("settings: expected a mapping of setting names"))
+            api_error(400, gettext("settings: expected a mapping of setting names"))
         for name in values:
             if not isinstance(name, str) or name.split(".", 1)[0] not in _APPLY_GROUPS:
-                return _json_error(
+                api_error(
                     400,
                     gettext(
                         "%(name)s: a calibration row only sets retraction and switch-ahead",
@@ -299,10 +284,10 @@ class CalibrationApi:
 
     def _cmd_measure(self, data: dict[str, Any]) -> Any:
         if not self._allowed(Permissions.SETTINGS):
-            return self._denied()
+            self._denied()
         colors = data.get("colors")
         if not isinstance(colors, dict) or not colors:
-            return _json_error(400, gettext("colors: expected a mapping of mix names to colours"))
+            api_error(400, gettext("colors: expected a mapping of mix names to colours"))
         for name, value in colors.items():
             ok = isinstance(value, str) or (
                 isinstance(value, list)
@@ -310,12 +295,12 @@ class CalibrationApi:
                 and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
             )
             if not ok:
-                return _json_error(
+                api_error(
                     400, gettext("%(name)s: expected hex, lab(…) text or [L, a, b]", name=name)
                 )
         mixes = data.get("mixes") or []
         if not isinstance(mixes, list) or not all(_grid_mix(m) for m in mixes):
-            return _json_error(400, gettext("mixes: expected a list of {name, ratios}"))
+            api_error(400, gettext("mixes: expected a list of {name, ratios}"))
         settings = self._current()
         body = self._plugin.run_worker_job(
             "calibration_measure",
@@ -340,7 +325,7 @@ class CalibrationApi:
         ``reference_color`` (its true colour, default white; ``none``: grey).
         """
         if not self._allowed(self._preview_permission()):
-            return self._denied()
+            self._denied()
         # OctoPrint's server streams multipart files to disk and hands the view
         # "<field>.name" and "<field>.path" form values instead of the file.
         from octoprint.settings import settings as octoprint_settings
@@ -354,15 +339,15 @@ class CalibrationApi:
             if name and path:
                 break
         if not name or not path or not os.path.isfile(path):
-            return _json_error(400, gettext("photo: no photo uploaded"))
+            api_error(400, gettext("photo: no photo uploaded"))
         try:
             return self._measure_photo(path, form)
         except ConfigError as exc:
-            return _json_error(400, str(exc))
+            api_error(400, str(exc))
         except ImpressionError as exc:
-            return _json_error(400, str(exc))
+            api_error(400, str(exc))
         except (WorkerError, WorkerCancelled) as exc:
-            return worker_error_response(exc)
+            worker_error(exc)
 
     def _card_layout(self) -> tuple[dict[str, Any] | None, str]:
         """The layout of the last card made (None: the current settings' card) and its kind."""

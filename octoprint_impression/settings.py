@@ -22,6 +22,7 @@ from typing import Any
 
 from .core.config import Settings, settings_from_dict, settings_to_dict
 from .core.errors import ConfigError
+from .worker import DEFAULT_RELEASE_AFTER_S
 
 __all__ = [
     "PLUGIN_DEFAULTS",
@@ -60,7 +61,9 @@ RESTRICTED_PATHS = [
 #: ``worker.release_after_s``: seconds the warm worker process (previews, the
 #: settings swatches, calibration) waits for its next job before it exits and
 #: hands its memory back; 0 ends it after every job.
-PLUGIN_DEFAULTS: dict[str, dict[str, Any]] = {"worker": {"release_after_s": 300}}
+PLUGIN_DEFAULTS: dict[str, dict[str, Any]] = {
+    "worker": {"release_after_s": int(DEFAULT_RELEASE_AFTER_S)}
+}
 _PLUGIN_RANGES: dict[str, dict[str, tuple[float, float]]] = {
     "worker": {"release_after_s": (0, 86_400)}
 }
@@ -287,7 +290,7 @@ def refuse_invalid_settings(get_stored: Any) -> Any:
     """
 
     def handler() -> Any:
-        from flask import abort, request
+        from flask import request
         from octoprint.access.permissions import Permissions
 
         if request.method != "POST" or request.endpoint != "api.setSettings":
@@ -307,11 +310,10 @@ def refuse_invalid_settings(get_stored: Any) -> Any:
             _logger.info("Refused invalid Impression settings: %s", exc)
             from flask_babel import gettext
 
-            abort(
-                400,
-                description=gettext(
-                    "Settings not saved: %(error)s", error=f"plugins.impression.{exc}"
-                ),
+            from .api_errors import api_error
+
+            api_error(
+                400, gettext("Settings not saved: %(error)s", error=f"plugins.impression.{exc}")
             )
         return None
 
