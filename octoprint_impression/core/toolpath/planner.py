@@ -51,6 +51,95 @@ LINE_FLIP_CELLS = 10.0
 FLOW_MIN, FLOW_MAX = 0.6, 1.5
 
 
+class _MixPaths:
+    """The paths of one mix after another, and what carries over between them.
+
+    The head's position (each mix starts where the previous one ended), the cells
+    left unprinted, the centre lines' starts of the even layers (the odd ones run
+    them the other way) and the counts for the stats; each mix's centre lines and
+    contour rings are traced once for both parities.
+    """
+
+    def __init__(self, plan: ColorPlan, settings: Settings) -> None:
+        self.toolpath = settings.toolpath
+        self.print = settings.print
+        self.plan = plan
+        self.pitch = float(plan.cell_pitch_mm)
+        self.walk = self.toolpath.strategy == "walk"
+        self.point_pitch = self.pitch * 2 if self.walk else self.pitch
+        self.excluded = np.asarray(plan.excluded, bool).copy()
+        self.counts = {"breaks": 0, "back_steps": 0, "rings": 0, "too_short": 0, "centre_lines": 0}
+        self._contours: dict[int, Any] = {}
+        self._thin: dict[int, Any] = {}
+        self._starts: dict[int, set[tuple[float, float]]] = {}  # centre lines' starts, even layers
+        self.head: np.ndarray | None = np.zeros(2)
+
+    def _items(self, m: int, mask: np.ndarray, parity: int) -> list[Any]:
+        """The mix's pieces of path for the strategy, unordered (rings or walks, and lines)."""
+        tp, layers = self.toolpath, _layers_of(parity, self.print.layers)
+        if m not in self._thin:
+            self._thin[m] = centreline.centre_lines(mask, self.point_pitch / self.pitch)
+        lines, wide = self._thin[m]
+        if self.walk:
+            from .walk import walk_items
+
+            items, wstats = walk_items(
+                wide,
+                lookahead=tp.walk_lookahead,
+                max_back_steps=tp.walk_max_back_steps,
+                offset=parity,
+            )
+            self.counts["breaks"] += wstats["breaks"] * layers
+            self.counts["back_steps"] += wstats["back_steps"] * layers
+            items += centreline.line_items(lines)
+        else:
+            if m not in self._contours:
+                # Among the rings: the nearest next path may be a line.
+                self._contours[m] = contour_items(wide, lines)
+            items, n_rings = self._contours[m]
+            if parity:
+                items = seam_shifted(items)
+            self.counts["rings"] += n_rings * layers
+        self.counts["centre_lines"] += len(lines) * layers
+        return items
+
+    def section(self, m: int, mask: np.ndarray, parity: int) -> Section | None:
+        """Mix ``m``'s section on layers of this parity (None when nothing of it prints)."""
+        pr = self.print
+        items = self._items(m, mask, parity)
+        # Each mix starts where the previous one ended.
+        gpaths = order_items(items, start=self.head)
+        if parity:
+            gpaths = centreline.alternate_lines(gpaths, self._starts.get(m, set()), LINE_FLIP_CELLS)
+        else:
+            self._starts[m] = centreline.line_starts(gpaths)
+        kept = [gp for gp in gpaths if not _too_short(gp, self.point_pitch, pr.line_width_mm)]
+        self.counts["too_short"] += len(gpaths) - len(kept)
+        if kept:
+            self.head = kept[-1].end
+        owner = np.full(mask.shape, -1, np.int32)
+        for k, gp in enumerate(kept):
+            owner[gp.cells[:, 0], gp.cells[:, 1]] = k
+        printed = owner >= 0
+        covered = ndimage.binary_dilation(printed, _3X3) & mask
+        self.excluded |= mask & ~covered
+        if not kept:
+            return None
+        areas = _areas_mm2(owner, covered, len(kept), self.pitch)
+        paths = _section_paths(
+            kept, areas, mask, self.pitch, self.plan.height_mm, pr.line_width_mm, self.walk
+        )
+        return Section(m, paths)
+
+
+def _mixes_in_order(plan: ColorPlan, cells: np.ndarray) -> list[int]:
+    """The mixes painted, in the plan's order; painted ones it misses are printed last."""
+    used = [m for m in dict.fromkeys(plan.order) if 0 <= m < len(plan.mixes)]
+    present = [int(m) for m in np.unique(cells) if m >= 0 and m < len(plan.mixes)]
+    used += [m for m in present if m not in used]
+    return [m for m in used if m in present]
+
+
 def plan_toolpath(plan: ColorPlan, settings: Settings, progress: Progress = Progress()) -> Toolpath:
     """Paths for every mix of a colour plan, in print order, for every layer.
 
@@ -89,27 +178,14 @@ def plan_toolpath(plan: ColorPlan, settings: Settings, progress: Progress = Prog
         If no cell of the plan can be printed.
     """
     t0 = time.perf_counter()
-    tp = settings.toolpath
     pr = settings.print
-    pitch = float(plan.cell_pitch_mm)
-    strategy = tp.strategy
-    point_pitch = pitch * 2 if strategy == "walk" else pitch
+    strategy = settings.toolpath.strategy
     rows, cols = plan.grid
     cells = np.asarray(plan.cells)
-
-    used = [m for m in dict.fromkeys(plan.order) if 0 <= m < len(plan.mixes)]
-    # Mixes painted but missing from the order are still printed, last.
-    present = [int(m) for m in np.unique(cells) if m >= 0 and m < len(plan.mixes)]
-    used += [m for m in present if m not in used]
-    used = [m for m in used if m in present]
+    used = _mixes_in_order(plan, cells)
     masks = {m: cells == m for m in used}
 
-    excluded = np.asarray(plan.excluded, bool).copy()
-    counts = {"breaks": 0, "back_steps": 0, "rings": 0, "too_short": 0, "centre_lines": 0}
-    contour_cache: dict[int, Any] = {}
-    thin_cache: dict[int, Any] = {}
-    starts: dict[int, set[tuple[float, float]]] = {}  # centre lines' starts, even layers
-    head: np.ndarray | None = np.zeros(2)
+    mix_paths = _MixPaths(plan, settings)
     parities = min(pr.layers, 2)
     by_parity: list[tuple[Section, ...]] = []
     done, total = 0, max(len(used) * parities, 1)
@@ -120,66 +196,18 @@ def plan_toolpath(plan: ColorPlan, settings: Settings, progress: Progress = Prog
         for m in order:
             progress.report(done / total)
             done += 1
-            mask = masks[m]
-            if m not in thin_cache:
-                thin_cache[m] = centreline.centre_lines(mask, point_pitch / pitch)
-            lines, wide = thin_cache[m]
-            if strategy == "walk":
-                from .walk import walk_items
-
-                items, wstats = walk_items(
-                    wide,
-                    lookahead=tp.walk_lookahead,
-                    max_back_steps=tp.walk_max_back_steps,
-                    offset=parity,
-                )
-                counts["breaks"] += wstats["breaks"] * _layers_of(parity, pr.layers)
-                counts["back_steps"] += wstats["back_steps"] * _layers_of(parity, pr.layers)
-                items += centreline.line_items(lines)
-            else:
-                if m not in contour_cache:
-                    # Among the rings: the nearest next path may be a line.
-                    contour_cache[m] = contour_items(wide, lines)
-                items, n_rings = contour_cache[m]
-                if parity:
-                    items = seam_shifted(items)
-                counts["rings"] += n_rings * _layers_of(parity, pr.layers)
-            counts["centre_lines"] += len(lines) * _layers_of(parity, pr.layers)
-            # Each mix starts where the previous one ended.
-            gpaths = order_items(items, start=head)
-            if parity:
-                gpaths = centreline.alternate_lines(gpaths, starts.get(m, set()), LINE_FLIP_CELLS)
-            else:
-                starts[m] = centreline.line_starts(gpaths)
-            kept = [gp for gp in gpaths if not _too_short(gp, point_pitch, pr.line_width_mm)]
-            counts["too_short"] += len(gpaths) - len(kept)
-            if kept:
-                head = kept[-1].end
-            owner = np.full(mask.shape, -1, np.int32)
-            for k, gp in enumerate(kept):
-                owner[gp.cells[:, 0], gp.cells[:, 1]] = k
-            printed = owner >= 0
-            covered = ndimage.binary_dilation(printed, _3X3) & mask
-            excluded |= mask & ~covered
-            if kept:
-                areas = _areas_mm2(owner, covered, len(kept), pitch)
-                paths = _section_paths(
-                    kept, areas, mask, pitch, plan.height_mm, pr.line_width_mm, strategy == "walk"
-                )
-                sections.append(Section(m, paths))
+            section = mix_paths.section(m, masks[m], parity)
+            if section is not None:
+                sections.append(section)
         by_parity.append(tuple(sections))
     progress.report(1.0)
 
     if not any(by_parity[0]):
         raise NothingToPrint("the colour plan leaves no area large enough to print")
 
-    layers = []
-    z = 0.0
-    for i in range(pr.layers):
-        h = pr.first_layer_height_mm if i == 0 else pr.layer_height_mm
-        z += h
-        layers.append(Layer(i, round(z, 6), h, by_parity[i % 2]))
+    layers = _stacked(by_parity, settings)
 
+    excluded, counts = mix_paths.excluded, mix_paths.counts
     er, ec = np.nonzero(excluded)
     ex, ey = plan.cell_center_mm(er, ec)
     excluded_mm = np.stack([ex, ey], axis=1).astype(float) if len(er) else np.zeros((0, 2))
@@ -203,9 +231,21 @@ def plan_toolpath(plan: ColorPlan, settings: Settings, progress: Progress = Prog
         width_mm=float(plan.width_mm),
         height_mm=float(plan.height_mm),
         line_width_mm=float(pr.line_width_mm),
-        point_pitch_mm=point_pitch,
+        point_pitch_mm=mix_paths.point_pitch,
         stats=stats,
     )
+
+
+def _stacked(by_parity: list[tuple[Section, ...]], settings: Settings) -> list[Layer]:
+    """The layers, each with the sections of its parity, at their heights."""
+    pr = settings.print
+    layers = []
+    z = 0.0
+    for i in range(pr.layers):
+        h = pr.first_layer_height_mm if i == 0 else pr.layer_height_mm
+        z += h
+        layers.append(Layer(i, round(z, 6), h, by_parity[i % 2]))
+    return layers
 
 
 def _layers_of(parity: int, layers: int) -> int:
