@@ -45,6 +45,8 @@ priority (the diagonal ``v−1`` first) is kept as it is.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from scipy import ndimage
 
@@ -64,49 +66,42 @@ def _turn(v: int) -> int:
     return ((v + 1) % 8) + 1
 
 
-def walk_region(
-    region: np.ndarray, *, lookahead: bool = True, max_back_steps: int = 6
-) -> tuple[list[list[list[tuple[int, int]]]], dict[str, int]]:
-    """Walk one region of the (sub)grid.
+def _padded(region: np.ndarray) -> tuple[int, bytearray, bytearray, list[int]]:
+    """The region with a border of taken cells, as flat byte arrays the walk indexes.
 
-    Parameters
-    ----------
-    region
-        ``bool`` array: the cells to walk (one step apart).
-    lookahead, max_back_steps
-        See the module docstring.
-
-    Returns
-    -------
-    walks, stats
-        ``walks[k]`` is the k-th walk (one start, up to the next break): a
-        list of paths, each a list of ``(row, col)`` cells; consecutive paths
-        of a walk are joined by back steps (a travel), a new walk follows a
-        break.  ``stats`` counts ``breaks`` and ``back_steps``.
+    Returns the padded width, ``free[c]`` (1: still to walk), ``deg[c]`` (free
+    8-neighbours of ``c``, kept up to date as cells are visited) and the free
+    cells in raster order.
     """
     rows, cols = region.shape
     w = cols + 2
     pad = np.zeros((rows + 2, w), bool)
     pad[1:-1, 1:-1] = region
     free = bytearray(pad.ravel().astype(np.uint8).tobytes())
-    # deg[c]: free 8-neighbours of c, kept up to date as cells are visited.
     ring = np.ones((3, 3), np.uint8)
     ring[1, 1] = 0
     cnt = ndimage.convolve(pad.astype(np.uint8), ring, mode="constant")
     deg = bytearray(cnt.ravel().tobytes())
-    off = [dr * w + dc for dr, dc in DIRECTIONS]
+    order = np.flatnonzero(pad.ravel()).tolist()  # raster order
+    return w, free, deg, order
+
+
+def _chooser(
+    free: bytearray,
+    deg: bytearray,
+    off: list[int],
+    diagonal_edges: set[int],
+    lookahead: bool,
+) -> Callable[[int, int], tuple[int, int, int]]:
+    """The walker's choice of the next cell, over the walk's own (shared, mutable) state.
+
+    A closure rather than methods: the walk calls it once per cell, and its
+    state stays in local cells (the walk's hottest loop).
+    """
+    size = len(free)
     nb8 = off[1:]
     tries = _TRIES
     near = set(nb8)
-    diagonal_edges: set[int] = set()
-    size = len(free)
-    order = np.flatnonzero(pad.ravel()).tolist()  # raster order
-    ptr = 0
-
-    def visit(c: int) -> None:
-        free[c] = 0
-        for o in nb8:
-            deg[c + o] -= 1
 
     def crosses(c: int, d: int) -> bool:
         # A diagonal step crosses the other diagonal of the same 2×2 block.
@@ -167,6 +162,42 @@ def walk_region(
                 return best, best_d, v
             v = _turn(v)
         return -1, 0, v
+
+    return choose
+
+
+def walk_region(
+    region: np.ndarray, *, lookahead: bool = True, max_back_steps: int = 6
+) -> tuple[list[list[list[tuple[int, int]]]], dict[str, int]]:
+    """Walk one region of the (sub)grid.
+
+    Parameters
+    ----------
+    region
+        ``bool`` array: the cells to walk (one step apart).
+    lookahead, max_back_steps
+        See the module docstring.
+
+    Returns
+    -------
+    walks, stats
+        ``walks[k]`` is the k-th walk (one start, up to the next break): a
+        list of paths, each a list of ``(row, col)`` cells; consecutive paths
+        of a walk are joined by back steps (a travel), a new walk follows a
+        break.  ``stats`` counts ``breaks`` and ``back_steps``.
+    """
+    w, free, deg, order = _padded(region)
+    off = [dr * w + dc for dr, dc in DIRECTIONS]
+    nb8 = off[1:]
+    diagonal_edges: set[int] = set()
+    size = len(free)
+    choose = _chooser(free, deg, off, diagonal_edges, lookahead)
+    ptr = 0
+
+    def visit(c: int) -> None:
+        free[c] = 0
+        for o in nb8:
+            deg[c + o] -= 1
 
     walks: list[list[list[int]]] = []
     breaks = back_steps = 0
