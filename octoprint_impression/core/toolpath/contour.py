@@ -334,20 +334,8 @@ class _RingBuilder:
         # ring is done), and each cell's position in its piece.
         avail = np.full(shape, -1, np.int32)
         where = np.zeros(shape, np.int32)
-
-        def enable(i: int) -> None:
-            p = pieces[i]
-            e = _entry_cells(p) - o
-            avail[e[:, 0], e[:, 1]] = i
-            c = p.cells - o
-            where[c[:, 0], c[:, 1]] = np.arange(len(c))
-
-        def disable(i: int) -> None:
-            e = _entry_cells(pieces[i]) - o
-            avail[e[:, 0], e[:, 1]] = -1
-
         for r in self.roots:
-            enable(r)
+            self._enable(r, avail, where)
         n_pieces = len(pieces)
         for k, ends in enumerate(self.line_ends):
             avail[ends[:, 0], ends[:, 1]] = n_pieces + k
@@ -376,10 +364,8 @@ class _RingBuilder:
                         )
                     )
                     held.append(list(cur_p))
-            cur_v.clear()
-            cur_i.clear()
-            cur_c.clear()
-            cur_p.clear()
+            for part in (cur_v, cur_i, cur_c, cur_p):
+                part.clear()
 
         pos = self.entries[entry] - o
         for _ in range(self.n_members + len(self.lines)):
@@ -401,7 +387,8 @@ class _RingBuilder:
                 pos = line.end - o
                 continue
             p = pieces[i]
-            disable(i)
+            e = _entry_cells(p) - o
+            avail[e[:, 0], e[:, 1]] = -1  # taken
             at = int(where[r, c])
             verts, idx = _oriented(p, at)
             local = verts - o
@@ -427,11 +414,26 @@ class _RingBuilder:
             last = int(idx[-1] + offset)
             pos = local[-1].astype(float)
             for k in p.children:
-                enable(k)
+                self._enable(k, avail, where)
         flush()
         for k in sorted(lines_left):  # an end cell another line's end covered
             out.append(self.lines[k])
             held.append([])
+        return self._reordered(out, held, seam_shift)
+
+    def _enable(self, i: int, avail: np.ndarray, where: np.ndarray) -> None:
+        """Ring ``i`` may be printed now: its entry cells and each cell's place in it."""
+        p = self.pieces[i]
+        e = _entry_cells(p) - self.origin
+        avail[e[:, 0], e[:, 1]] = i
+        c = p.cells - self.origin
+        where[c[:, 0], c[:, 1]] = np.arange(len(c))
+
+    def _reordered(
+        self, out: list[GridPath], held: list[list[int]], seam_shift: int
+    ) -> list[GridPath]:
+        """The greedy paths ``out`` (of the pieces ``held``) moved to better places."""
+        pieces = self.pieces
         # Greedy leaves long jumps back to rings it passed by; move single
         # paths to better places, keeping each ring after its enclosing one.
         path_of = {pid: k for k, ps in enumerate(held) for pid in ps}
