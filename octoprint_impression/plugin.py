@@ -292,6 +292,8 @@ class ImpressionPlugin(
             "js": [
                 "js/impression_common.js",
                 "js/impression.js",
+                "js/impression_settings_fields.js",
+                "js/impression_settings_palette.js",
                 "js/impression_settings.js",
                 "js/impression_preview.js",
                 "js/impression_calibration.js",
