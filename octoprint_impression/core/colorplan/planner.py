@@ -447,6 +447,21 @@ def _in_print_order(
     return cells, mixes, mixes_lab, color_order(mixes_lab)
 
 
+def _picture_figures(prepared: PreparedPicture, settings: Settings) -> dict[str, Any]:
+    """The plan's first figures: its grid, size and superpixels, the mode and intent."""
+    spec, opts = prepared.spec, settings.image
+    return {
+        "grid": [spec.rows, spec.cols],
+        "width_mm": round(spec.width_mm, 4),
+        "height_mm": round(spec.height_mm, 4),
+        "cell_pitch_mm": spec.cell_pitch_mm,
+        "source_size": list(prepared.source_size),
+        "palette_mode": opts.palette_mode,
+        "intent": opts.intent,
+        "superpixels": prepared.sp.count,
+    }
+
+
 def make_color_plan(
     image: str | os.PathLike[str] | LoadedImage | PreparedPicture,
     settings: Settings,
@@ -481,7 +496,6 @@ def make_color_plan(
     Cancelled
         When ``progress.is_cancelled()`` turned true.
     """
-    opts = settings.image
     times: dict[str, float] = {}
     if isinstance(image, PreparedPicture):
         prepared = image
@@ -515,14 +529,7 @@ def make_color_plan(
 
     pitch2 = spec.cell_pitch_mm**2
     stats: dict[str, Any] = {
-        "grid": [spec.rows, spec.cols],
-        "width_mm": round(spec.width_mm, 4),
-        "height_mm": round(spec.height_mm, 4),
-        "cell_pitch_mm": spec.cell_pitch_mm,
-        "source_size": list(prepared.source_size),
-        "palette_mode": opts.palette_mode,
-        "intent": opts.intent,
-        "superpixels": sp.count,
+        **_picture_figures(prepared, settings),
         "clusters": assigned.clusters,
         "regions_merged": int(merged),
         "min_area_cells": int(min_cells),
