@@ -292,7 +292,13 @@ class ImpressionPlugin(
             "js": [
                 "js/impression_common.js",
                 "js/impression.js",
+                "js/impression_settings_fields.js",
+                "js/impression_settings_palette.js",
                 "js/impression_settings.js",
+                "js/impression_preview_job.js",
+                "js/impression_preview_result.js",
+                "js/impression_preview_slicing.js",
+                "js/impression_preview_upload.js",
                 "js/impression_preview.js",
                 "js/impression_calibration.js",
                 "js/impression_gcodeviewer.js",
