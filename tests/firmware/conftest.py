@@ -4,8 +4,10 @@
 ``~/.cache/impression/marlin-<hash of source + build.sh>/`` (``IMPRESSION_MARLIN_CACHE``
 overrides the parent directory) or reuses that build; where the firmware source is absent
 (a user's own checkout) every test here skips with a one-line reason.  ``marlin`` (session)
-is one running Marlin on pipes shared by the streaming tests: it heats once, and each test
-reads the stepper counts before and after its job (counts are exact at MARLIN_SIM_SPEED 3).
+(module) is one running Marlin on pipes shared by a module's streaming tests: it boots and
+heats once, and each test reads the stepper counts before and after its job (counts are
+exact at MARLIN_SIM_SPEED 3).  Module scope, not session: an idle simulator still takes a
+fifth of a core, which the OctoPrint + Marlin module's own firmware needs.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ def marlin_binary() -> Path:
         pytest.skip(f"firmware tests need Marlin's source: {exc}")
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def marlin(marlin_binary: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Marlin]:
     with Marlin(marlin_binary, tmp_path_factory.mktemp("marlin"), speed=SIM_SPEED) as fw:
         fw.boot()

@@ -13,16 +13,17 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from harness.marlin import NOZZLE_TEMP_C
 from octoprint_impression.core.config import Settings, settings_from_dict
 from octoprint_impression.core.gcode.estimate import GcodeStats
 from octoprint_impression.core.palette import palette_colors
 from octoprint_impression.core.pipeline import convert
 
 #: A tiny painting: one layer, no prime line (it is one mix, printed slowly), a hot end
-#: above Marlin's EXTRUDE_MINTEMP (170 °C) but no bed heating, so the shared firmware
-#: process heats once in a few seconds.
+#: above Marlin's EXTRUDE_MINTEMP (170 °C) but no bed heating; the tests keep the nozzle at
+#: that temperature between jobs, so a job's ``M109`` waits only Marlin's residency time.
 SMALL = {
-    "print": {"layers": 1, "nozzle_temp_c": 190, "bed_temp_c": 0, "prime_line": False},
+    "print": {"layers": 1, "nozzle_temp_c": NOZZLE_TEMP_C, "bed_temp_c": 0, "prime_line": False},
 }
 WIDTH_MM = {"squares": 12.0, "photo": 10.0}
 

@@ -49,6 +49,9 @@ def stream_and_count(marlin: Marlin, job: Job) -> tuple[list[float], list[str]]:
     complaints = []
     for ex in marlin.stream(job.lines):
         complaints += [f"{ex.line} -> {a}" for a in ex.answers if FIRMWARE_COMPLAINTS.search(a)]
+    # The job's end switched the heater off; the next job comes at once, so heat again now
+    # (it moves no stepper) rather than wait a whole heat-up in that job's M109.
+    marlin.keep_hot()
     after = marlin.steps()
     moved = [(a - b) / E_STEPS_PER_MM for a, b in zip(after.e, before.e)]
     return moved, complaints

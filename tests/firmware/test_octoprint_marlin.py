@@ -21,23 +21,14 @@ import pytest
 from firmware_jobs import MIX_LINE, net_e_mm, photograph, ratios_of_last_extrusion
 
 from harness import OctoPrintServer
-from harness.marlin import E_STEPS_PER_MM, PtyBridge
+from harness.marlin import E_STEPS_PER_MM, NOZZLE_TEMP_C, SIM_HOTEND_PID, PtyBridge
 from harness.server_helpers import slicing_outcome
-
-# Through OctoPrint into real Marlin these jobs failed on a quiet fresh clone after the
-# restore of the mixing tools was added (the streamed jobs of test_marlin_stream.py, which
-# check the same restore with T0 + G1 E10, pass); not understood yet, so they may fail
-# without failing the suite until they are fixed.
-pytestmark = pytest.mark.xfail(
-    reason="OctoPrint + Marlin jobs fail since the end restore; under investigation",
-    strict=False,
-)
 
 #: A tiny one-layer painting with a quick heat-up (see firmware_jobs.SMALL).
 SMALL_PROFILE = {
     "profile.placement.width_mm": 10,
     "profile.print.layers": 1,
-    "profile.print.nozzle_temp_c": 190,
+    "profile.print.nozzle_temp_c": NOZZLE_TEMP_C,
     "profile.print.bed_temp_c": 0,
 }
 _SEND = re.compile(r"Send: (?:N\d+ )?([^*\r\n]+?)(?:\*\d+)?\s*$")
@@ -80,6 +71,9 @@ def rig(
         assert state, f"OctoPrint did not get Marlin Operational: {server.printer_state()}\n" + (
             server.log_tail(30)
         )
+        r = server.api("POST", "/api/printer/command", json={"commands": [SIM_HOTEND_PID]})
+        assert r.status_code == 204, r.text
+        keep_hot(server)
         yield server, bridge
     finally:
         server.api("POST", "/api/connection", json={"command": "disconnect"})
@@ -87,9 +81,55 @@ def rig(
         bridge.close()
 
 
+def keep_hot(server: OctoPrintServer) -> None:
+    """Heat the nozzle for the next job (``M104``, no wait), as between two prints.
+
+    A job's end (and a cancel) switches the heater off; heating again while the next image
+    uploads and slices leaves that job's ``M109`` only Marlin's residency time to wait.
+    """
+    r = server.api("POST", "/api/printer/command", json={"commands": [f"M104 S{NOZZLE_TEMP_C}"]})
+    assert r.status_code == 204, r.text
+
+
 def serial_log(server: OctoPrintServer) -> str:
-    path = server.basedir / "logs" / "serial.log"
-    return path.read_text(encoding="utf-8", errors="replace") if path.exists() else ""
+    """Every ``serial.log`` of this OctoPrint, oldest first, as one text.
+
+    OctoPrint rolls ``serial.log`` over to ``serial.log.<date>`` (at a connection); reading
+    the rolled files too means a job's lines are found wherever the roll-over fell.
+    """
+    logs = server.basedir / "logs"
+    rolled = sorted(logs.glob("serial.log.*"))  # the suffix is a sortable date and time
+    return "".join(
+        p.read_text(encoding="utf-8", errors="replace")
+        for p in [*rolled, logs / "serial.log"]
+        if p.is_file()
+    )
+
+
+def mark(server: OctoPrintServer, bridge: PtyBridge, what: str = "mark") -> str:
+    """Send a unique echo through OctoPrint; its line in ``serial.log`` marks this moment.
+
+    Returns once Marlin echoed it and OctoPrint's serial log (written by a thread of its
+    own, so it may lag the port) holds it.  With :func:`serial_log_between` this replaces
+    offsets into a file OctoPrint may roll over, and reads nothing before it is written.
+    """
+    token = f"{what}-{uuid.uuid4().hex[:8]}"
+    r = server.api("POST", "/api/printer/command", json={"commands": [f"M118 E1 {token}"]})
+    assert r.status_code == 204, r.text
+    wait_marlin_echo(bridge, token)
+    logged = server.wait_for(lambda: f"M118 E1 {token}" in serial_log(server), timeout=30)
+    assert logged, f"OctoPrint's serial.log never showed {token!r}:\n{serial_log(server)[-2000:]}"
+    return token
+
+
+def serial_log_between(server: OctoPrintServer, start: str, end: str | None = None) -> str:
+    """What ``serial.log`` holds after the mark ``start`` (and before ``end``, when given)."""
+    text = serial_log(server)
+    i = text.find(f"M118 E1 {start}")
+    assert i >= 0, f"no mark {start!r} in serial.log ({len(text)} characters)"
+    j = text.find(f"M118 E1 {end}", i) if end else len(text)
+    assert j >= 0, f"no mark {end!r} after {start!r} in serial.log"
+    return text[i:j]
 
 
 def sent_commands(log: str) -> list[str]:
@@ -128,12 +168,11 @@ def analysis_of(server: OctoPrintServer, path: str) -> dict[str, Any]:
     return entry["gcodeAnalysis"]
 
 
-def settle(server: OctoPrintServer, bridge: PtyBridge) -> None:
-    """Wait until Marlin has made every move it got: ``M400``, then an echo new to this call."""
-    token = f"settled-{uuid.uuid4().hex[:8]}"
-    r = server.api("POST", "/api/printer/command", json={"commands": ["M400", f"M118 E1 {token}"]})
+def settle(server: OctoPrintServer, bridge: PtyBridge) -> str:
+    """Wait until Marlin has made every move it got (``M400``); a :func:`mark` of then."""
+    r = server.api("POST", "/api/printer/command", json={"commands": ["M400"]})
     assert r.status_code == 204, r.text
-    wait_marlin_echo(bridge, token)
+    return mark(server, bridge, "settled")
 
 
 def assert_steppers_match_analysis(
@@ -202,21 +241,23 @@ def test_a_default_job_on_the_default_profile_delivers_every_mix(
 ) -> None:
     """Slice with the defaults (made small) and print on the default printer profile."""
     server, bridge = rig
+    keep_hot(server)
     server.upload(photograph(tmp_path / "astronaut.png"), name="fw/astronaut.png")
     before = bridge.steps()
-    log_start = len(serial_log(server))
+    start = mark(server, bridge)
     r = server.slice("fw/astronaut.png", gcode="astronaut.gcode", print=True, **SMALL_PROFILE)
     assert r.status_code == 202, r.text
     assert slicing_outcome(server, "fw/astronaut.gcode")["status"] == "done"
     wait_printed(server, "fw/astronaut.gcode")
+    keep_hot(server)
     gcode = server.download("fw/astronaut.gcode").decode()
     assert ";dialect: marlin-inplace" in gcode
     analysis = analysis_of(server, "fw/astronaut.gcode")
-    settle(server, bridge)
+    end = settle(server, bridge)
 
     wanted = [c for c in _commands(gcode) if MIX_LINE.match(c)]
     assert len([c for c in wanted if c.startswith("M164")]) >= 3
-    log = serial_log(server)[log_start:]
+    log = serial_log_between(server, start, end)
     assert not _SUPPRESSED.search(log), _SUPPRESSED.search(log)
     assert not _SUPPRESSED.search(server.log_tail(400))
     assert [c for c in sent_commands(log) if MIX_LINE.match(c)] == wanted
@@ -234,8 +275,9 @@ def test_a_cancelled_painting_leaves_t0_as_marlin_boots_it(
 ) -> None:
     """Cancel mid-painting: the plugin's afterPrintCancelled hook sends the restore."""
     server, bridge = rig
+    keep_hot(server)
     server.upload(photograph(tmp_path / "astronaut.png"), name="fw/cancelled.png")
-    log_start = len(serial_log(server))
+    start = mark(server, bridge)
     r = server.slice("fw/cancelled.png", gcode="cancelled.gcode", print=True, **SMALL_PROFILE)
     assert r.status_code == 202, r.text
     assert slicing_outcome(server, "fw/cancelled.gcode")["status"] == "done"
@@ -243,7 +285,7 @@ def test_a_cancelled_painting_leaves_t0_as_marlin_boots_it(
     in_file = _commands(gcode).count("M164 S0")
 
     def painting() -> list[str] | None:
-        sent = sent_commands(serial_log(server)[log_start:])
+        sent = sent_commands(serial_log_between(server, start))
         redefined = [c for c in sent if c == "M164 S0"]
         return sent if len(redefined) >= 3 and last_mix_sent(sent) != [1.0, 0.0, 0.0] else None
 
@@ -252,8 +294,10 @@ def test_a_cancelled_painting_leaves_t0_as_marlin_boots_it(
     assert r.status_code == 204, r.text
     done = server.wait_for(lambda: server.printer_state() == "Operational", timeout=120)
     assert done, server.job_state()
+    keep_hot(server)
+    end = settle(server, bridge)
 
-    sent = sent_commands(serial_log(server)[log_start:])
+    sent = sent_commands(serial_log_between(server, start, end))
     assert sent.count("M164 S0") < in_file, "the painting ran to its end: nothing cancelled"
     assert [c for c in sent if MIX_LINE.match(c)][-len(RESTORE_T0) :] == RESTORE_T0
     assert "restoring the mixing tools" in server.log_tail(200)
@@ -266,6 +310,7 @@ def test_a_virtual_tool_job_on_a_one_extruder_profile_is_paused_then_fixed(
 ) -> None:
     """marlin-vtools on the default profile: warned, paused before a T is lost, fixed."""
     server, bridge = rig
+    keep_hot(server)
     r = server.api(
         "POST",
         "/api/settings",
@@ -297,14 +342,14 @@ def test_a_virtual_tool_job_on_a_one_extruder_profile_is_paused_then_fixed(
         assert check["dialect"] == "marlin-vtools" and "T1" in check["message"]
 
         before = bridge.steps()
-        log_start = len(serial_log(server))
+        start = mark(server, bridge)
         r = server.api(
             "POST", "/api/files/local/fw/vtools.gcode", json={"command": "select", "print": True}
         )
         assert r.status_code == 204, r.text
         paused = server.wait_for(lambda: server.job_state()["state"] == "Paused", timeout=60)
         assert paused, server.job_state()
-        assert "T1" not in sent_commands(serial_log(server)[log_start:])
+        assert "T1" not in sent_commands(serial_log_between(server, start))
 
         r = server.api(
             "POST",
@@ -322,9 +367,10 @@ def test_a_virtual_tool_job_on_a_one_extruder_profile_is_paused_then_fixed(
         assert fixed["printer_profile"]["extruders"] >= max(tools) + 1
 
         wait_printed(server, "fw/vtools.gcode")
+        keep_hot(server)
         analysis = analysis_of(server, "fw/vtools.gcode")
-        settle(server, bridge)
-        log = serial_log(server)[log_start:]
+        end = settle(server, bridge)
+        log = serial_log_between(server, start, end)
         assert not _SUPPRESSED.search(log), _SUPPRESSED.search(log)
         wanted = [c for c in _commands(gcode) if MIX_LINE.match(c)]
         assert [c for c in sent_commands(log) if MIX_LINE.match(c)] == wanted

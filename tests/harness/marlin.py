@@ -42,6 +42,8 @@ from .server import REPO_ROOT
 __all__ = [
     "E_STEPS_PER_MM",
     "FIRMWARE_COMPLAINTS",
+    "NOZZLE_TEMP_C",
+    "SIM_HOTEND_PID",
     "Marlin",
     "SIM_SPEED",
     "MarlinUnavailable",
@@ -61,6 +63,16 @@ FIRMWARE_COMPLAINTS = re.compile(
     r"|Printer halted|Unknown [A-Z]-?code",
     re.IGNORECASE,
 )
+#: Heater gains (``M301``) for the simulator's hot end.  Marlin's stock gains (tuned for a
+#: real heater block) settle slowly on the simulator's first-order thermal model (build.sh's
+#: Heater.cpp patch): a job's ``M109`` waited 50-130 s of wall time at SIM_SPEED 3, most of a
+#: job.  With these a hot nozzle settles within Marlin's own ``TEMP_RESIDENCY_TIME``.  Only how
+#: hard the PID loop pushes changes; the firmware build and the jobs are the same.
+SIM_HOTEND_PID = "M301 P100 I8 D200"
+#: The tests' nozzle temperature (above Marlin's EXTRUDE_MINTEMP, 170 °C).  Between jobs the
+#: tests keep the nozzle at it, as a printer between two prints is, so a job's ``M109`` finds
+#: it hot and waits only the residency time instead of a heat-up.
+NOZZLE_TEMP_C = 190
 _SIM_POS = re.compile(r"SIM_POS X:(-?\d+) Y:(-?\d+) Z:(-?\d+)((?: E\d+:-?\d+)+)")
 
 
@@ -257,16 +269,27 @@ class Marlin:
                 out.append(self.send(code))
         return out
 
-    def boot(self, timeout_s: float = 60.0) -> None:
-        """Wait until the firmware answers (it prints ``start`` and its settings at boot)."""
+    def boot(self, timeout_s: float = 60.0, *, preheat: bool = True) -> None:
+        """Wait until the firmware answers (it prints ``start`` and its settings at boot).
+
+        With ``preheat`` the hot end gets :data:`SIM_HOTEND_PID` and starts heating to
+        :data:`NOZZLE_TEMP_C` (``M104``: no wait), so the first job's ``M109`` finds it hot.
+        """
         deadline = time.monotonic() + timeout_s
         while True:
             try:
                 self.send("M110 N0", timeout_s=5.0)
-                return
+                break
             except TimeoutError:
                 if time.monotonic() > deadline or self.proc.poll() is not None:
                     raise
+        if preheat:
+            self.send(SIM_HOTEND_PID)
+            self.keep_hot()
+
+    def keep_hot(self) -> None:
+        """``M104`` to :data:`NOZZLE_TEMP_C` (no wait): the next job's ``M109`` finds it hot."""
+        self.send(f"M104 S{NOZZLE_TEMP_C}")
 
     def steps(self, timeout_s: float = 10.0) -> Steps:
         """Stepper positions after every queued move has finished (``M400`` then SIGUSR1)."""
