@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from harness.marlin import NOZZLE_TEMP_C
+from harness.marlin import NOZZLE_TEMP_C, SMALL_BED
 from octoprint_impression.core.config import Settings, settings_from_dict
 from octoprint_impression.core.gcode.estimate import GcodeStats
 from octoprint_impression.core.palette import palette_colors
@@ -24,6 +24,7 @@ from octoprint_impression.core.pipeline import convert
 #: that temperature between jobs, so a job's ``M109`` waits only Marlin's residency time.
 SMALL = {
     "print": {"layers": 1, "nozzle_temp_c": NOZZLE_TEMP_C, "bed_temp_c": 0, "prime_line": False},
+    "machine": dict(SMALL_BED),
 }
 WIDTH_MM = {"squares": 12.0, "photo": 10.0}
 
@@ -144,7 +145,7 @@ def write_job(
     tree: dict = {k: dict(v) for k, v in SMALL.items()}
     tree["placement"] = {"width_mm": width_mm}
     tree["toolpath"] = {"strategy": strategy}
-    tree["machine"] = {"dialect": dialect}
+    tree["machine"]["dialect"] = dialect
     for group, values in groups.items():
         tree.setdefault(group, {}).update(values)
     settings = settings_from_dict(tree)

@@ -1,7 +1,7 @@
 """OctoPrint's own serial layer driving real Marlin through a pseudo-terminal.
 
 A dedicated OctoPrint (fresh basedir, default printer profile: one extruder, tool sanity
-check on) connects to Marlin on a pty (``serial.additionalPorts``) and prints small paintings
+check on; its build volume made :data:`harness.marlin.SMALL_BED`) connects to Marlin on a pty (``serial.additionalPorts``) and prints small paintings
 sliced by the plugin.  What counts is what the firmware got and did: every mix command of
 the file in OctoPrint's serial log and in the bytes Marlin received, none suppressed, and
 each mixing stepper's steps equal to the per-inlet figure of OctoPrint's analysis.  After a
@@ -21,7 +21,13 @@ import pytest
 from firmware_jobs import MIX_LINE, net_e_mm, photograph, ratios_of_last_extrusion
 
 from harness import OctoPrintServer
-from harness.marlin import E_STEPS_PER_MM, NOZZLE_TEMP_C, SIM_HOTEND_PID, PtyBridge
+from harness.marlin import (
+    E_STEPS_PER_MM,
+    NOZZLE_TEMP_C,
+    SIM_HOTEND_PID,
+    SMALL_BED,
+    PtyBridge,
+)
 from harness.server_helpers import slicing_outcome
 
 #: A tiny one-layer painting with a quick heat-up (see firmware_jobs.SMALL).
@@ -30,6 +36,7 @@ SMALL_PROFILE = {
     "profile.print.layers": 1,
     "profile.print.nozzle_temp_c": NOZZLE_TEMP_C,
     "profile.print.bed_temp_c": 0,
+    "profile.print.prime_line": False,
 }
 _SEND = re.compile(r"Send: (?:N\d+ )?([^*\r\n]+?)(?:\*\d+)?\s*$")
 _SUPPRESSED = re.compile(r"Suppressed command|Not (?:queuing|sending) T\d+")
@@ -52,6 +59,16 @@ def rig(
                 # This Marlin has no SD card: OctoPrint's M21 would be its only complaint.
                 "feature": {"sdSupport": False},
             },
+        )
+        assert r.status_code == 200, r.text
+        # The build volume the plugin slices for (see SMALL_BED); still one extruder.
+        volume = {
+            "width": SMALL_BED["bed_width_mm"],
+            "depth": SMALL_BED["bed_depth_mm"],
+            "height": SMALL_BED["max_height_mm"],
+        }
+        r = server.api(
+            "PATCH", "/api/printerprofiles/_default", json={"profile": {"volume": volume}}
         )
         assert r.status_code == 200, r.text
         r = server.api(

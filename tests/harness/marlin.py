@@ -44,6 +44,7 @@ __all__ = [
     "FIRMWARE_COMPLAINTS",
     "NOZZLE_TEMP_C",
     "SIM_HOTEND_PID",
+    "SMALL_BED",
     "Marlin",
     "SIM_SPEED",
     "MarlinUnavailable",
@@ -73,6 +74,12 @@ SIM_HOTEND_PID = "M301 P100 I8 D200"
 #: tests keep the nozzle at it, as a printer between two prints is, so a job's ``M109`` finds
 #: it hot and waits only the residency time instead of a heat-up.
 NOZZLE_TEMP_C = 190
+#: The printer the firmware tests slice for: Marlin's 200 mm bed, but the painting placed
+#: and parked within 40 mm of the origin and at most 3 mm high.  The simulator makes every
+#: step in software, a few thousand a second on a busy machine, and a job on the full bed
+#: spent most of its time parking at Y 200, Z +10 mm and homing back (about 40 000 steps).
+#: The mixes, their commands and the filament each inlet gets are the same.
+SMALL_BED = {"bed_width_mm": 40.0, "bed_depth_mm": 40.0, "max_height_mm": 3.0}
 _SIM_POS = re.compile(r"SIM_POS X:(-?\d+) Y:(-?\d+) Z:(-?\d+)((?: E\d+:-?\d+)+)")
 
 
