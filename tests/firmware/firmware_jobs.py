@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from harness.marlin import NOZZLE_TEMP_C, SMALL_BED
+from harness.marlin import E_STEPS_PER_MM, NOZZLE_TEMP_C, SMALL_BED
 from octoprint_impression.core.config import Settings, settings_from_dict
 from octoprint_impression.core.gcode.estimate import GcodeStats
 from octoprint_impression.core.palette import palette_colors
@@ -76,6 +76,18 @@ def ratios_of_last_extrusion(lines: list[str], n_inlets: int = 3) -> list[float]
             last = list(tools[active])
     assert last is not None, "the job extrudes nothing"
     return last
+
+
+def assert_inlet_1_only(moved_mm: list[float]) -> None:
+    """An ordinary ``T0`` + ``G1 E10`` moved filament 1 by 10 mm and no other filament.
+
+    The other steppers must not have made a single step.  Filament 1 may be one step
+    (0.002 mm) short: once in twelve jobs, on a machine under load 16, the simulator made
+    4999 of the 5000 steps (9.998 mm); a mix left behind would move the others by millimetres.
+    """
+    assert len(moved_mm) == 3, moved_mm
+    assert moved_mm[1:] == [0.0, 0.0], f"T0 still moves other filaments: {moved_mm}"
+    assert abs(moved_mm[0] - 10.0) <= 1 / E_STEPS_PER_MM + 1e-9, moved_mm
 
 
 def six_squares(path: Path) -> Path:

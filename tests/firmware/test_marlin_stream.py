@@ -16,6 +16,7 @@ import pytest
 from firmware_jobs import (
     WIDTH_MM,
     Job,
+    assert_inlet_1_only,
     photograph,
     ratios_of_last_extrusion,
     six_squares,
@@ -72,10 +73,11 @@ def expected_steppers(job: Job) -> list[float]:
 def ordinary_print_moves(marlin: Marlin) -> list[float]:
     """The user's next print from another slicer, reduced to its extrusion: ``T0``, ``G1 E10``.
 
-    The hot end is off after the job; cold extrusion is allowed for it (the mix is the point).
+    The hot end may be cooler than the job's; cold extrusion is allowed for it (the mix is
+    the point).  ``G92 E0`` as every slicer's start G-code has it.
     """
     before = marlin.steps()
-    for line in ("M83", "M302 P1", "T0", "G1 E10 F300", "M302 P0"):
+    for line in ("M83", "M302 P1", "T0", "G92 E0", "G1 E10 F300", "M302 P0"):
         marlin.send(line)
     after = marlin.steps()
     return [(a - b) / E_STEPS_PER_MM for a, b in zip(after.e, before.e)]
@@ -111,7 +113,7 @@ def test_every_stepper_moves_what_the_writer_says(
         # Only T0 is ever selected: nothing for a host's tool check to drop.
         assert {c for c in job.commands if c.startswith("T")} == {"T0"}
     # The job left the printer as it booted: an ordinary print's T0 is filament 1 only.
-    assert ordinary_print_moves(marlin) == [10.0, 0.0, 0.0]
+    assert_inlet_1_only(ordinary_print_moves(marlin))
 
 
 def test_redefining_the_active_tool_applies_to_the_moves_after_it_only(marlin: Marlin) -> None:

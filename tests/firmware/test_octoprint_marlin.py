@@ -18,7 +18,13 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from firmware_jobs import MIX_LINE, net_e_mm, photograph, ratios_of_last_extrusion
+from firmware_jobs import (
+    MIX_LINE,
+    assert_inlet_1_only,
+    net_e_mm,
+    photograph,
+    ratios_of_last_extrusion,
+)
 
 from harness import OctoPrintServer
 from harness.marlin import (
@@ -222,9 +228,9 @@ def wait_marlin_echo(bridge: PtyBridge, text: str, timeout: float = 60) -> None:
     assert ok, f"Marlin never echoed {text!r}"
 
 
-#: The user's next print from another slicer, reduced to its extrusion.  The hot end is off
-#: after a painting (and after a cancel); a cold extrusion is allowed: the mix is the point.
-ORDINARY_PRINT = "M83\nM302 P1\nT0\nG1 E10 F300\nM400\nM302 P0\n"
+#: The user's next print from another slicer, reduced to its extrusion, ``G92 E0`` as
+#: every slicer's start G-code has it.  A cold extrusion is allowed: the mix is the point.
+ORDINARY_PRINT = "M83\nM302 P1\nT0\nG92 E0\nG1 E10 F300\nM400\nM302 P0\n"
 #: What a painting's end, or its cancel, sends on this printer (3 inlets, T0 redefined).
 RESTORE_T0 = ["M163 S0 P1", "M163 S1 P0", "M163 S2 P0", "M164 S0", "T0"]
 
@@ -284,7 +290,7 @@ def test_a_default_job_on_the_default_profile_delivers_every_mix(
     # The job's end put T0 back: the next ordinary print moves filament 1 only, by 10 mm.
     assert wanted[-len(RESTORE_T0) :] == RESTORE_T0
     assert last_mix_sent(wanted[: -len(RESTORE_T0)]) != [1.0, 0.0, 0.0], "T0 was never changed"
-    assert ordinary_print_moves(server, bridge, tmp_path) == [10.0, 0.0, 0.0]
+    assert_inlet_1_only(ordinary_print_moves(server, bridge, tmp_path))
 
 
 def test_a_cancelled_painting_leaves_t0_as_marlin_boots_it(
@@ -319,7 +325,7 @@ def test_a_cancelled_painting_leaves_t0_as_marlin_boots_it(
     assert [c for c in sent if MIX_LINE.match(c)][-len(RESTORE_T0) :] == RESTORE_T0
     assert "restoring the mixing tools" in server.log_tail(200)
     assert not bridge.complaints, bridge.complaints
-    assert ordinary_print_moves(server, bridge, tmp_path) == [10.0, 0.0, 0.0]
+    assert_inlet_1_only(ordinary_print_moves(server, bridge, tmp_path))
 
 
 def test_a_virtual_tool_job_on_a_one_extruder_profile_is_paused_then_fixed(
