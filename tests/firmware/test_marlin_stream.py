@@ -16,6 +16,7 @@ import pytest
 from firmware_jobs import (
     WIDTH_MM,
     Job,
+    assert_inlet_1_only,
     photograph,
     ratios_of_last_extrusion,
     six_squares,
@@ -49,6 +50,9 @@ def stream_and_count(marlin: Marlin, job: Job) -> tuple[list[float], list[str]]:
     complaints = []
     for ex in marlin.stream(job.lines):
         complaints += [f"{ex.line} -> {a}" for a in ex.answers if FIRMWARE_COMPLAINTS.search(a)]
+    # The job's end switched the heater off; the next job comes at once, so heat again now
+    # (it moves no stepper) rather than wait a whole heat-up in that job's M109.
+    marlin.keep_hot()
     after = marlin.steps()
     moved = [(a - b) / E_STEPS_PER_MM for a, b in zip(after.e, before.e)]
     return moved, complaints
@@ -69,10 +73,11 @@ def expected_steppers(job: Job) -> list[float]:
 def ordinary_print_moves(marlin: Marlin) -> list[float]:
     """The user's next print from another slicer, reduced to its extrusion: ``T0``, ``G1 E10``.
 
-    The hot end is off after the job; cold extrusion is allowed for it (the mix is the point).
+    The hot end may be cooler than the job's; cold extrusion is allowed for it (the mix is
+    the point).  ``G92 E0`` as every slicer's start G-code has it.
     """
     before = marlin.steps()
-    for line in ("M83", "M302 P1", "T0", "G1 E10 F300", "M302 P0"):
+    for line in ("M83", "M302 P1", "T0", "G92 E0", "G1 E10 F300", "M302 P0"):
         marlin.send(line)
     after = marlin.steps()
     return [(a - b) / E_STEPS_PER_MM for a, b in zip(after.e, before.e)]
@@ -108,7 +113,7 @@ def test_every_stepper_moves_what_the_writer_says(
         # Only T0 is ever selected: nothing for a host's tool check to drop.
         assert {c for c in job.commands if c.startswith("T")} == {"T0"}
     # The job left the printer as it booted: an ordinary print's T0 is filament 1 only.
-    assert ordinary_print_moves(marlin) == [10.0, 0.0, 0.0]
+    assert_inlet_1_only(ordinary_print_moves(marlin))
 
 
 def test_redefining_the_active_tool_applies_to_the_moves_after_it_only(marlin: Marlin) -> None:
