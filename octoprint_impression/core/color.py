@@ -14,6 +14,8 @@ import warnings
 
 import numpy as np
 
+from .delta_e import ciede2000
+
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")
     import colour
@@ -36,10 +38,6 @@ D65 = colour.CCS_ILLUMINANTS["CIE 1931 2 Degree Standard Observer"]["D65"]
 _SRGB = colour.models.RGB_COLOURSPACE_sRGB  # D65 white, like our CIELAB
 _RGB_TO_XYZ = np.asarray(_SRGB.matrix_RGB_to_XYZ)
 _XYZ_TO_RGB = np.linalg.inv(_RGB_TO_XYZ)  # exact inverse: lossless round trips
-
-# colour-science builds many temporaries per element; chunks keep the peak
-# memory of ΔE00 over a million pairs near 100 MB instead of several hundred.
-_CHUNK = 1 << 18
 
 
 def srgb_to_lab(rgb: np.ndarray) -> np.ndarray:
@@ -76,6 +74,10 @@ def linear_to_srgb(linear: np.ndarray) -> np.ndarray:
 def delta_e00(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """CIEDE2000 colour difference between CIELAB arrays (broadcasting).
 
+    colour-science's formula, computed by :func:`.delta_e.ciede2000` (the
+    same to about 1e-12, a tenth to a half of the time: the colour plan
+    evaluates millions of pairs).
+
     Parameters
     ----------
     a, b
@@ -87,15 +89,7 @@ def delta_e00(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     numpy.ndarray
         ΔE00, float64, the broadcast shape without the last axis.
     """
-    a = np.asarray(a, dtype=np.float64)
-    b = np.asarray(b, dtype=np.float64)
-    shape = np.broadcast_shapes(a.shape, b.shape)
-    a, b = np.broadcast_to(a, shape).reshape(-1, 3), np.broadcast_to(b, shape).reshape(-1, 3)
-    out = np.empty(a.shape[0], dtype=np.float64)
-    for start in range(0, a.shape[0], _CHUNK):
-        stop = start + _CHUNK
-        out[start:stop] = colour.difference.delta_E_CIE2000(a[start:stop], b[start:stop])
-    return out.reshape(shape[:-1])
+    return ciede2000(a, b)
 
 
 def hex_to_rgb(text: str) -> tuple[float, float, float]:
