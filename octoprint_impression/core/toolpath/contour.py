@@ -47,6 +47,7 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
+from .entry_grid import EntryGrid
 from .path_order import GridPath, Item, or_opt_constrained, reverse_where_shorter, reversed_path
 from .simplify import simplify_chain
 
@@ -126,9 +127,20 @@ class _Piece:
 def ring_depth(mask: np.ndarray) -> np.ndarray:
     """Euclidean depth of every cell: distance from its centre to the nearest
     centre of a cell outside ``mask`` (the painting's edge counts as
-    outside), in cells; 0 outside."""
-    pad = np.pad(mask, 1)
-    return ndimage.distance_transform_edt(pad)[1:-1, 1:-1]
+    outside), in cells; 0 outside.
+
+    Computed on the mask's bounding box with one cell of outside around it
+    (the same distances: an outside cell beyond the box is never nearer than
+    the one on the box's edge in between), so a mix covering a corner of the
+    grid costs the corner's transform, not the grid's."""
+    depth = np.zeros(mask.shape)
+    box = ndimage.find_objects(mask.astype(np.int8))
+    if not box or box[0] is None:
+        return depth
+    rows, cols = box[0]
+    pad = np.pad(mask[rows, cols], 1)
+    depth[rows, cols] = ndimage.distance_transform_edt(pad)[1:-1, 1:-1]
+    return depth
 
 
 def _chains(rc: np.ndarray, keep: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, int]]:
@@ -332,25 +344,25 @@ class _RingBuilder:
         shape = self.mask.shape
         # Entry cells of the rings that may be printed now (their enclosing
         # ring is done), and each cell's position in its piece.
-        avail = np.full(shape, -1, np.int32)
+        avail = EntryGrid(shape)
         where = np.zeros(shape, np.int32)
 
         def enable(i: int) -> None:
             p = pieces[i]
             e = _entry_cells(p) - o
-            avail[e[:, 0], e[:, 1]] = i
+            avail.set(e[:, 0], e[:, 1], i)
             c = p.cells - o
             where[c[:, 0], c[:, 1]] = np.arange(len(c))
 
         def disable(i: int) -> None:
             e = _entry_cells(pieces[i]) - o
-            avail[e[:, 0], e[:, 1]] = -1
+            avail.set(e[:, 0], e[:, 1], -1)
 
         for r in self.roots:
             enable(r)
         n_pieces = len(pieces)
         for k, ends in enumerate(self.line_ends):
-            avail[ends[:, 0], ends[:, 1]] = n_pieces + k
+            avail.set(ends[:, 0], ends[:, 1], n_pieces + k)
             where[ends[:, 0], ends[:, 1]] = (0, 1)
         lines_left = set(range(len(self.lines)))
 
@@ -383,16 +395,16 @@ class _RingBuilder:
 
         pos = self.entries[entry] - o
         for _ in range(self.n_members + len(self.lines)):
-            hit = _nearest(avail, pos)
+            hit = avail.nearest(pos)
             if hit is None:  # every piece is a root or a child; lines may share an end cell
                 break
             (r, c), dist = hit
-            i = int(avail[r, c])
+            i = int(avail.labels[r, c])
             if i >= n_pieces:
                 # A centre line (a thin region): a path of its own, from this end.
                 k = i - n_pieces
                 ends = self.line_ends[k]
-                avail[ends[:, 0], ends[:, 1]] = -1
+                avail.set(ends[:, 0], ends[:, 1], -1)
                 flush()
                 line = self.lines[k] if where[r, c] == 0 else reversed_path(self.lines[k])
                 out.append(line)
@@ -569,29 +581,3 @@ def _inside(mask: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
     r = np.minimum(np.maximum(q[:, 0], 0), rows - 1)
     c = np.minimum(np.maximum(q[:, 1], 0), cols - 1)
     return bool(mask[r, c].all())
-
-
-def _nearest(entry: np.ndarray, pos: np.ndarray) -> tuple[tuple[int, int], float] | None:
-    """Nearest cell with ``entry >= 0`` to ``pos`` (Euclidean), by growing windows."""
-    rows, cols = entry.shape
-    r, c = int(round(pos[0])), int(round(pos[1]))
-    k = 4
-    limit = max(rows, cols) + 1
-    while True:
-        r0, r1 = max(r - k, 0), min(r + k + 1, rows)
-        c0, c1 = max(c - k, 0), min(c + k + 1, cols)
-        rr, cc = np.nonzero(entry[r0:r1, c0:c1] >= 0)
-        if len(rr):
-            rr = rr + r0
-            cc = cc + c0
-            d2 = (rr - pos[0]) ** 2 + (cc - pos[1]) ** 2
-            j = int(np.argmin(d2))
-            d = float(np.sqrt(d2[j]))
-            # A cell outside the window could be nearer than one in a corner.
-            if d <= k or k >= limit:
-                return (int(rr[j]), int(cc[j])), d
-            k = int(np.ceil(d))
-            continue
-        if k >= limit:
-            return None
-        k *= 2

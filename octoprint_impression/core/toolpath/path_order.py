@@ -131,10 +131,19 @@ def order_items(
         order, rev = order[perm], rev[perm]
         _choose_entries(order, choice, rev, entries, exits, pos)
 
+    # A build is a pure function of the entry, and the costly part of a tour
+    # (a contour item builds all rings of a mix): each (item, entry) once.
+    built: dict[tuple[int, int], list[GridPath]] = {}
+
+    def build(k: int, entry: int) -> list[GridPath]:
+        if (k, entry) not in built:
+            built[k, entry] = items[k].build(entry)
+        return built[k, entry]
+
     groups: list[list[GridPath]] = []
     ids: list[int] = []
     for k, r in zip(order.tolist(), rev.tolist()):
-        g = items[k].build(int(choice[k]))
+        g = build(k, int(choice[k]))
         if not g:
             continue
         if r and (items[k].reversible or len(g) == 1):
@@ -143,18 +152,23 @@ def order_items(
         ids.append(k)
     if not groups:
         return []
-    _reenter(items, ids, groups, pos)
+    _reenter(items, ids, groups, pos, build)
     return [p for g in groups for p in g]
 
 
 def _reenter(
-    items: Sequence[Item], ids: list[int], groups: list[list[GridPath]], pos: np.ndarray
+    items: Sequence[Item],
+    ids: list[int],
+    groups: list[list[GridPath]],
+    pos: np.ndarray,
+    build: Callable[[int, int], list[GridPath]],
 ) -> None:
     """Enter each group again at its entry nearest the previous end.
 
     After Or-opt moved groups, their entries were chosen for other
     neighbours.  A rebuilt group is kept when the jumps into and out of it
-    get shorter.
+    get shorter.  ``build(item, entry)`` builds (or returns the group already
+    built for) an item's entry.
     """
 
     def hop(a: np.ndarray, b: np.ndarray) -> float:
@@ -166,7 +180,7 @@ def _reenter(
         j = int(np.argmin(((entries - prev) ** 2).sum(axis=1)))
         if hop(prev, entries[j]) >= hop(prev, group[0].start) - 1e-9:
             continue
-        new = items[item_id].build(j)
+        new = build(item_id, j)
         if not new:
             continue
         nxt = groups[k + 1][0].start if k + 1 < len(groups) else None

@@ -225,10 +225,19 @@ def _too_short(gp: GridPath, point_pitch_mm: float, line_width_mm: float) -> boo
 
 
 def _areas_mm2(owner: np.ndarray, covered: np.ndarray, n: int, pitch: float) -> np.ndarray:
-    """Painted area each path stands for: the covered cells nearest its own cells."""
-    _, (ir, ic) = ndimage.distance_transform_edt(owner < 0, return_indices=True)
-    nearest = owner[ir, ic]
-    return np.bincount(nearest[covered], minlength=n)[:n] * pitch * pitch
+    """Painted area each path stands for: the covered cells nearest its own cells.
+
+    On the bounding box of the covered cells and the paths' cells (the paths
+    lie on their mix's cells, so this is the mix's box): the nearest path
+    cell of a covered cell is the same, and a small mix costs its box only.
+    """
+    box = ndimage.find_objects((covered | (owner >= 0)).astype(np.int8))
+    if not box or box[0] is None:
+        return np.zeros(n)
+    sub_owner, sub_covered = owner[box[0]], covered[box[0]]
+    _, (ir, ic) = ndimage.distance_transform_edt(sub_owner < 0, return_indices=True)
+    nearest = sub_owner[ir, ic]
+    return np.bincount(nearest[sub_covered], minlength=n)[:n] * pitch * pitch
 
 
 def _section_paths(

@@ -1,0 +1,101 @@
+"""A grid of labelled cells that answers "which labelled cell is nearest to here?".
+
+The contour strategy (:mod:`.contour`) prints greedily: after each ring, the
+nearest cell of a ring that may be printed now.  Rings become available and
+are used up as it goes, so a static KD-tree does not fit; growing windows
+over the grid (what it did before) cost one scan of an ever larger window per
+ring, most of the toolpath stage's time on a photograph.  Here the grid keeps,
+per block of :data:`BLOCK_CELLS` × :data:`BLOCK_CELLS` cells, how many of them
+are labelled; a query looks only at the occupied blocks that could hold a
+cell nearer than the best found.  The answer is exactly that of a scan of the
+whole grid: the least squared distance (computed as the scan computed it),
+ties to the first cell in row-major order.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["BLOCK_CELLS", "EntryGrid"]
+
+#: Side of a block in cells (a few rings' widths; a block is one small scan).
+BLOCK_CELLS = 16
+
+
+class EntryGrid:
+    """Labels on a grid (``-1``: none) with a nearest-labelled-cell query.
+
+    Parameters
+    ----------
+    shape
+        ``(rows, cols)`` of the grid.
+
+    Attributes
+    ----------
+    labels
+        ``int32`` (rows, cols), read freely; write only through :meth:`set`.
+    """
+
+    def __init__(self, shape: tuple[int, int]) -> None:
+        self.labels = np.full(shape, -1, np.int32)
+        rows, cols = shape
+        self._blocks = (-(-rows // BLOCK_CELLS), -(-cols // BLOCK_CELLS))
+        self._count = np.zeros(self._blocks, np.int64)
+        top = np.arange(self._blocks[0]) * BLOCK_CELLS
+        left = np.arange(self._blocks[1]) * BLOCK_CELLS
+        # Each block's first and last row and column, per block of the flat count.
+        self._r0 = np.repeat(top, self._blocks[1]).astype(float)
+        self._c0 = np.tile(left, self._blocks[0]).astype(float)
+        self._r1 = np.minimum(self._r0 + BLOCK_CELLS - 1, rows - 1)
+        self._c1 = np.minimum(self._c0 + BLOCK_CELLS - 1, cols - 1)
+
+    def set(self, rows: np.ndarray, cols: np.ndarray, value: int) -> None:
+        """Label the cells ``(rows, cols)`` with ``value`` (``-1`` removes their label)."""
+        r = np.asarray(rows, np.intp)
+        c = np.asarray(cols, np.intp)
+        before = self.labels[r, c] >= 0
+        # A cell named twice counts once: of distinct markers written to the
+        # same cell only the last stays (no sort, unlike np.unique).
+        marker = -2 - np.arange(r.size, dtype=np.int32)
+        self.labels[r, c] = marker
+        once = self.labels[r, c] == marker
+        self.labels[r, c] = value
+        change = (1 if value >= 0 else 0) - before[once].astype(np.int64)
+        if change.any():
+            block = (r[once] // BLOCK_CELLS) * self._blocks[1] + c[once] // BLOCK_CELLS
+            delta = np.bincount(block, weights=change, minlength=self._count.size)
+            self._count += delta.astype(np.int64).reshape(self._blocks)
+
+    def _scan(self, b: int, p0: float, p1: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Labelled cells of block ``b`` and their squared distances to ``(p0, p1)``."""
+        r0, c0 = int(self._r0[b]), int(self._c0[b])
+        rr, cc = np.nonzero(self.labels[r0 : r0 + BLOCK_CELLS, c0 : c0 + BLOCK_CELLS] >= 0)
+        rr, cc = rr + r0, cc + c0
+        return rr, cc, (rr - p0) ** 2 + (cc - p1) ** 2
+
+    def nearest(self, pos: np.ndarray) -> tuple[tuple[int, int], float] | None:
+        """The labelled cell nearest ``pos`` (Euclidean, cell centres) and its distance.
+
+        ``None`` when no cell is labelled.
+        """
+        occupied = np.flatnonzero(self._count.ravel() > 0)
+        if occupied.size == 0:
+            return None
+        p0, p1 = float(pos[0]), float(pos[1])
+        dr = np.maximum(np.maximum(self._r0[occupied] - p0, p0 - self._r1[occupied]), 0.0)
+        dc = np.maximum(np.maximum(self._c0[occupied] - p1, p1 - self._c1[occupied]), 0.0)
+        bound = dr * dr + dc * dc  # no cell of a block is nearer than this
+        first = int(np.argmin(bound))
+        found = [self._scan(int(occupied[first]), p0, p1)]
+        best = float(found[0][2].min())
+        # Every other block that may hold a cell as near (ties included).
+        for j in np.flatnonzero(bound <= best).tolist():
+            if j != first:
+                found.append(self._scan(int(occupied[j]), p0, p1))
+        rr = np.concatenate([f[0] for f in found])
+        cc = np.concatenate([f[1] for f in found])
+        d2 = np.concatenate([f[2] for f in found])
+        tied = np.flatnonzero(d2 == d2.min())
+        # Ties to the first in row-major order, as a scan of the grid has them.
+        k = tied[np.lexsort((cc[tied], rr[tied]))[0]]
+        return (int(rr[k]), int(cc[k])), float(np.sqrt(d2[k]))
