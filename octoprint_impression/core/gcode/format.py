@@ -67,6 +67,95 @@ def format_e(value: float) -> str:
     return format_number(value, E_DIGITS)
 
 
+#: Integer digits the vectorised formatter writes (a larger value goes the slow way).
+_INT_DIGITS = 7
+
+
+def _scaled(values: np.ndarray, digits: int) -> np.ndarray:
+    """``values`` times 10**digits rounded to integers, as ``f"{v:.{digits}f}"`` rounds.
+
+    The product is rounded by ``rint``; where it lies within a millionth of
+    a half (where the product's own rounding could tip it) the decimal text
+    decides, so the result is always the formatted value's digits.
+    """
+    scaled = values * 10.0**digits
+    k = np.rint(scaled).astype(np.int64)
+    near_half = np.flatnonzero(np.abs(np.abs(scaled - np.floor(scaled)) - 0.5) < 1e-6)
+    for j in near_half.tolist():
+        k[j] = int(f"{values[j]:.{digits}f}".replace(".", ""))
+    return k
+
+
+#: Decimals of every word in :func:`g1_text` (X and Y have fewer; the zeros
+#: they would add are trailing zeros, which are not written).
+_DIGITS = max(XYZ_DIGITS, E_DIGITS)
+_PLACES_INT = 10 ** np.arange(_INT_DIGITS - 1, -1, -1, dtype=np.int64)
+_PLACES_FRAC = 10 ** np.arange(_DIGITS - 1, -1, -1, dtype=np.int64)
+
+
+def g1_text(
+    x: np.ndarray,
+    y: np.ndarray,
+    e: np.ndarray,
+    feed: np.ndarray,
+    words: tuple[np.ndarray, np.ndarray, np.ndarray],
+) -> str | None:
+    """The lines ``G1 X… Y… E… F…`` of a run of moves, built on arrays at once.
+
+    ``words`` says per move whether X, Y and F are written (E is written
+    where it is not zero).  Every word is one row of a character matrix:
+    space, letter, sign, :data:`_INT_DIGITS` integer digits, point and
+    decimals, with a mask of the characters :func:`format_number` keeps (no
+    leading zeros but one, no trailing zeros, no point without decimals, no
+    ``-0``), so the numbers are exactly those of :func:`format_number`
+    (``tests/core/test_gcode_format_bulk.py`` compares both).  ``None`` when
+    a value is not finite or beyond :data:`_INT_DIGITS` integer digits (the
+    caller then writes the lines one by one).
+    """
+    if not (np.isfinite(x).all() and np.isfinite(y).all() and np.isfinite(e).all()):
+        return None
+    n = x.size
+    scale = 10**_DIGITS
+    k = np.empty((n, 4), np.int64)
+    k[:, 0] = _scaled(x, XYZ_DIGITS) * 10 ** (_DIGITS - XYZ_DIGITS)
+    k[:, 1] = _scaled(y, XYZ_DIGITS) * 10 ** (_DIGITS - XYZ_DIGITS)
+    k[:, 2] = _scaled(e, E_DIGITS) * 10 ** (_DIGITS - E_DIGITS)
+    k[:, 3] = np.asarray(feed, np.int64) * scale
+    mag = np.abs(k)
+    whole, frac = mag // scale, mag % scale
+    if whole.max() >= 10**_INT_DIGITS:
+        return None
+    x_new, y_new, f_new = words
+    present = np.stack([x_new, y_new, e != 0.0, f_new], axis=1)
+    width = 3 + _INT_DIGITS + 1 + _DIGITS
+    chars = np.empty((n, 4, width), np.uint8)
+    keep = np.empty((n, 4, width), bool)
+    chars[:, :, 0] = ord(" ")
+    chars[:, :, 1] = np.frombuffer(b"XYEF", np.uint8)
+    chars[:, :, 2] = ord("-")
+    keep[:, :, 0:2] = present[:, :, None]
+    keep[:, :, 2] = k < 0
+    ints = slice(3, 3 + _INT_DIGITS)
+    chars[:, :, ints] = ord("0") + (whole[:, :, None] // _PLACES_INT) % 10
+    keep[:, :, ints] = whole[:, :, None] >= _PLACES_INT
+    keep[:, :, 2 + _INT_DIGITS] = True  # the units digit, even when 0
+    point = 3 + _INT_DIGITS
+    chars[:, :, point] = ord(".")
+    keep[:, :, point] = frac > 0
+    chars[:, :, point + 1 :] = ord("0") + (frac[:, :, None] // _PLACES_FRAC) % 10
+    # A decimal is kept when it or one after it is not 0.
+    keep[:, :, point + 1 :] = frac[:, :, None] % (_PLACES_FRAC * 10) != 0
+    keep[:, :, 2:] &= present[:, :, None]
+    line = np.empty((n, 3 + 4 * width), np.uint8)
+    mask = np.empty(line.shape, bool)
+    line[:, :2] = np.frombuffer(b"G1", np.uint8)
+    line[:, 2:-1] = chars.reshape(n, -1)
+    line[:, -1] = ord("\n")
+    mask[:, :2] = mask[:, -1] = True
+    mask[:, 2:-1] = keep.reshape(n, -1)
+    return line[mask].tobytes().decode("ascii")
+
+
 class NullSink:
     """A text stream that keeps nothing: for a run that wants only the figures.
 
@@ -318,16 +407,29 @@ class GcodeFormatter:
         f_new = fk != np.concatenate(
             [[-1 if self.feed_mm_min is None else self.feed_mm_min], fk[:-1]]
         )
+        text = g1_text(x[keep], y[keep], e[keep], fk, (x_new[keep], y_new[keep], f_new))
+        if text is None:
+            self._g1_lines(x[keep], y[keep], e[keep], fk, (x_new[keep], y_new[keep], f_new))
+        else:
+            self._write(text)
+            self.lines += keep.size
+            self.bytes += len(text)
+        self.x, self.y, self.feed_mm_min = float(x[keep[-1]]), float(y[keep[-1]]), int(fk[-1])
+        z = nan if self.z is None else self.z
+        self._block(np.column_stack([x[keep], y[keep], np.full(keep.size, z), e[keep], fk / 60.0]))
+
+    def _g1_lines(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        e: np.ndarray,
+        feed: np.ndarray,
+        words: tuple[np.ndarray, np.ndarray, np.ndarray],
+    ) -> None:
+        """:meth:`g1_xy`'s lines one by one (numbers too large for :func:`g1_text`)."""
         lines: list[str] = []
-        append = lines.append
         for xv, yv, ev, fv, xn, yn, fn in zip(
-            x[keep].tolist(),
-            y[keep].tolist(),
-            e[keep].tolist(),
-            fk.tolist(),
-            x_new[keep].tolist(),
-            y_new[keep].tolist(),
-            f_new.tolist(),
+            x.tolist(), y.tolist(), e.tolist(), feed.tolist(), *(w.tolist() for w in words)
         ):
             line = "G1"
             if xn:
@@ -338,11 +440,8 @@ class GcodeFormatter:
                 line += " E" + format_e(ev)
             if fn:
                 line += f" F{fv}"
-            append(line)
+            lines.append(line)
         self.lines_bulk(lines)
-        self.x, self.y, self.feed_mm_min = float(x[keep[-1]]), float(y[keep[-1]]), int(fk[-1])
-        z = nan if self.z is None else self.z
-        self._block(np.column_stack([x[keep], y[keep], np.full(keep.size, z), e[keep], fk / 60.0]))
 
     # ------------------------------------------------------------------ what was written
 
