@@ -38,6 +38,19 @@ def _group_means(values: np.ndarray, group: np.ndarray, n: int) -> tuple[np.ndar
     return sums / np.maximum(counts, 1.0)[:, None], counts
 
 
+def _sq_dist(values: np.ndarray, means: np.ndarray, group: np.ndarray) -> np.ndarray:
+    """Squared distance of each row of ``values`` (m, 3) to its group's mean.
+
+    Channel by channel, summed in the same order as ``.sum(axis=1)`` (the
+    same bits): a million cells' (m, 3) temporaries were the peak memory of
+    a large painting's plan.
+    """
+    out = (values[:, 0] - means[group, 0]) ** 2
+    for c in (1, 2):
+        out += (values[:, c] - means[group, c]) ** 2
+    return out
+
+
 def split_across_edges(
     labels: np.ndarray,
     lab: np.ndarray,
@@ -87,15 +100,16 @@ def split_across_edges(
     pix = lab[painted].astype(np.float64) * w
     mean_a, _ = _group_means(pix, idx, n)
     # Seed the second half with each superpixel's cell farthest from its mean.
-    d0 = ((pix - mean_a[idx]) ** 2).sum(axis=1)
+    d0 = _sq_dist(pix, mean_a, idx)
     order = np.lexsort((-d0, idx))
     first = order[np.r_[0, np.flatnonzero(np.diff(idx[order])) + 1]]
     mean_b = np.zeros_like(mean_a)
     mean_b[idx[first]] = pix[first]
+    del d0, order  # a million cells' worth each, not needed below (peak memory)
     side = np.zeros(idx.size, bool)
     for _ in range(_ITERATIONS):
-        da = ((pix - mean_a[idx]) ** 2).sum(axis=1)
-        db = ((pix - mean_b[idx]) ** 2).sum(axis=1)
+        da = _sq_dist(pix, mean_a, idx)
+        db = _sq_dist(pix, mean_b, idx)
         side = db < da
         both = idx * 2 + side
         means, counts = _group_means(pix, both, 2 * n)

@@ -218,11 +218,24 @@ def _weighted_percentile(values: np.ndarray, weights: np.ndarray, q: float) -> f
     return float(values[order][min(idx, values.size - 1)])
 
 
+#: Rows per block of :func:`_hull_chroma` (4096 × 500 facets: 16 MB per temporary).
+_HULL_ROWS = 4096
+
+
 def _hull_chroma(hull: np.ndarray, lightness: np.ndarray, hue_rad: np.ndarray) -> np.ndarray:
     """Chroma where the ray from the grey axis at this lightness and hue leaves the hull.
 
-    0 where the grey axis itself lies outside the hull.
+    0 where the grey axis itself lies outside the hull.  In blocks of rows:
+    a million cells against a few hundred facets would be several hundred
+    MB of temporaries at once (the peak of a large painting's plan).
     """
+    if len(lightness) > _HULL_ROWS:
+        return np.concatenate(
+            [
+                _hull_chroma(hull, lightness[i : i + _HULL_ROWS], hue_rad[i : i + _HULL_ROWS])
+                for i in range(0, len(lightness), _HULL_ROWS)
+            ]
+        )
     normal, offset = hull[:, :3], hull[:, 3]
     # Start p0 = (L, 0, 0), direction d = (0, cos h, sin h); facet n·x + o <= 0 inside.
     start = lightness[:, None] * normal[None, :, 0] + offset[None, :]

@@ -89,6 +89,7 @@ def superpixels(
     # scikit-image documents for its own RGB -> Lab conversion.
     values = lab32[paint]
     span = float(values.max() - values.min()) or 1.0
+    del values  # a copy of the painted cells: not kept through SLIC (peak memory)
     masked = not paint.all()
     if masked:
         # slic(mask=…) seeds by clustering the mask's coordinates, which took
@@ -117,6 +118,7 @@ def superpixels(
 
         raw = np.where(paint, raw, -1)
         raw = connected(raw, background=-1, connectivity=1) - 1
+    del lab32  # SLIC's input, not needed by the split (peak memory of a large painting)
     if edge_contrast > 0:
         from .edges import split_across_edges
 
