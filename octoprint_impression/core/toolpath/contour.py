@@ -346,17 +346,7 @@ class _RingBuilder:
         # ring is done), and each cell's position in its piece.
         avail = EntryGrid(shape)
         where = np.zeros(shape, np.int32)
-
-        def enable(i: int) -> None:
-            p = pieces[i]
-            e = _entry_cells(p) - o
-            avail.set(e[:, 0], e[:, 1], i)
-            c = p.cells - o
-            where[c[:, 0], c[:, 1]] = np.arange(len(c))
-
-        def disable(i: int) -> None:
-            e = _entry_cells(pieces[i]) - o
-            avail.set(e[:, 0], e[:, 1], -1)
+        enable = functools.partial(self._enable, avail, where)
 
         for r in self.roots:
             enable(r)
@@ -413,7 +403,8 @@ class _RingBuilder:
                 pos = line.end - o
                 continue
             p = pieces[i]
-            disable(i)
+            e = _entry_cells(p) - o
+            avail.set(e[:, 0], e[:, 1], -1)
             at = int(where[r, c])
             verts, idx = _oriented(p, at)
             local = verts - o
@@ -444,6 +435,26 @@ class _RingBuilder:
         for k in sorted(lines_left):  # an end cell another line's end covered
             out.append(self.lines[k])
             held.append([])
+        return self._improve(out, held, seam_shift)
+
+    def _enable(self, avail: EntryGrid, where: np.ndarray, i: int) -> None:
+        """Ring ``i`` may be printed now: its entry cells into ``avail``, its cells'
+        positions along it into ``where``."""
+        p = self.pieces[i]
+        e = _entry_cells(p) - self.origin
+        avail.set(e[:, 0], e[:, 1], i)
+        c = p.cells - self.origin
+        where[c[:, 0], c[:, 1]] = np.arange(len(c))
+
+    def _improve(
+        self, out: list[GridPath], held: list[list[int]], seam_shift: int
+    ) -> list[GridPath]:
+        """The greedy's paths moved and turned where that shortens the jumps.
+
+        ``held[k]`` are the pieces of ``out[k]``; each ring stays after the
+        path that holds its enclosing ring.
+        """
+        pieces = self.pieces
         # Greedy leaves long jumps back to rings it passed by; move single
         # paths to better places, keeping each ring after its enclosing one.
         path_of = {pid: k for k, ps in enumerate(held) for pid in ps}
