@@ -18,8 +18,9 @@ The baseline, measured in the same run, is a child process that only imports
 the libraries, loads the image already resampled to the same grid and runs
 one SLIC pass (as ``bench_plan.py``).
 
-Targets (issue 4, for the 200 × 200 mm painting, 3 layers, 0.4 mm lines):
-≤ 4× the SLIC-only process, ≤ 400 MB peak RSS, travel ≤ 15 % of the extruded
+Targets (for the 200 × 200 mm painting, 3 layers, 0.4 mm lines): ≤ 2× the
+SLIC-only process and ≤ 300 MB peak RSS ("Seconds, not a minute"; issue 4
+asked for 4× and 400 MB), travel ≤ 15 % of the extruded
 length, ≤ 50 G-code lines per second of printing.
 """
 
@@ -60,7 +61,7 @@ sp = superpixels(lab, numpy.ones(lab.shape[:2], bool), size_px=23.0, compactness
 print(sp.count)
 """
 
-TARGETS = {"ratio": 4.0, "rss_mb": 400.0, "travel": 0.15, "lines_per_s": 50.0}
+TARGETS = {"ratio": 2.0, "rss_mb": 300.0, "travel": 0.15, "lines_per_s": 50.0}
 
 
 def _convert(image: str, width_mm: float, strategy: str, extra: list[str], workdir: str):

@@ -69,6 +69,11 @@ ISSUE_BENCHES = [
     ),
     ("bench_toolpath.py", ["--width", "80"], "Toolpaths and G-code against the paper's intent"),
     ("bench_convert.py", ["--quick"], "Conversion, contour and walk"),
+    (
+        "bench_stages.py",
+        ["--repeat", "1", "--photos", "coffee,astronaut"],
+        "The progressive preview's stages against one SLIC pass",
+    ),
     ("bench_serial.py", ["--rounds", "2"], "Serial line rate while slicing"),
     ("bench_mixing.py", ["--quick", "--nested-floor"], "Mixing model"),
     ("bench_picture.py", [], "The picture: strokes, lightness structure, colour"),
