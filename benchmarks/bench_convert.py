@@ -96,9 +96,11 @@ def main() -> int:
             if any(r.returncode for r in base_runs):
                 raise SystemExit(f"baseline failed: {base_runs[0].stderr.strip()}")
             base_s = median([r.seconds for r in base_runs])
+            base_cpu = median([r.cpu_seconds for r in base_runs])
             for strategy in STRATEGIES:
                 runs = [_convert(image, width_mm, strategy, extra, tmp) for _ in range(repeat)]
                 wall = median([r.seconds for r, _ in runs])
+                cpu = median([r.cpu_seconds for r, _ in runs])
                 rss = max(r.peak_rss_mb for r, _ in runs)
                 stats = runs[-1][1]
                 times = {k: median([s["times_s"][k] for _, s in runs]) for k in stats["times_s"]}
@@ -114,6 +116,7 @@ def main() -> int:
                     "gcode_s": times["gcode"],
                     "slic_only_s": base_s,
                     "ratio": wall / base_s,
+                    "cpu_ratio": cpu / base_cpu,
                     "rss_mb": rss,
                     "lines": est["lines"],
                     "mb": est["bytes"] / 1e6,
@@ -127,7 +130,7 @@ def main() -> int:
                 }
                 rows.append(row)
                 if label.startswith("200"):
-                    for key, limit in TARGETS.items():
+                    for key, limit in [("cpu_ratio", TARGETS["ratio"]), *TARGETS.items()]:
                         ok = row[key] <= limit
                         verdicts.append(
                             f"- {strategy}: {key} = {row[key]:.3g} (target ≤ {limit:g}): "
@@ -136,17 +139,21 @@ def main() -> int:
 
     headers = [
         "case", "strategy", "grid", "wall s", "load+plan s", "toolpath s", "G-code s",
-        "SLIC-only s", "× SLIC", "peak RSS MB", "G-code lines", "MB", "print h",
+        "SLIC-only s", "× SLIC", "CPU × SLIC", "peak RSS MB", "G-code lines", "MB", "print h",
         "lines/s printing", "travel/extrusion", "breaks", "excluded cells", "switches",
         "retractions",
     ]  # fmt: skip
     keys = [
         "case", "strategy", "grid", "wall_s", "load_plan_s", "toolpath_s", "gcode_s",
-        "slic_only_s", "ratio", "rss_mb", "lines", "mb", "print_h", "lines_per_s", "travel",
+        "slic_only_s", "ratio", "cpu_ratio", "rss_mb", "lines", "mb", "print_h", "lines_per_s", "travel",
         "breaks", "excluded", "switches", "retractions",
     ]  # fmt: skip
     print(f"## convert benchmark (median of {repeat} run(s) per row; CPUs: {os.cpu_count()})\n")
     print(markdown_table(headers, [[r[k] for k in keys] for r in rows]))
+    print(
+        "\n× SLIC: wall seconds over the SLIC-only process's; CPU × SLIC: the same in CPU "
+        "seconds (user + system of each child), which a busy machine inflates less."
+    )
     print("\nTargets for the 200 × 200 mm painting:\n")
     print("\n".join(verdicts))
     return 0
