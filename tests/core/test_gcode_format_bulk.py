@@ -55,7 +55,13 @@ def test_run_of_moves_is_written_as_line_by_line() -> None:
 
 
 def test_a_value_beyond_the_digits_is_still_written() -> None:
+    """A run too long for line by line with one number too large for the arrays."""
+    x = [1.5 + k for k in range(60)] + [123456789.25]
     sink = io.StringIO()
     f = GcodeFormatter(sink)
-    f.g1_xy([1.5, 123456789.25], [2.0, 2.0], [0.1, 0.0], [1200, 1200])
-    assert sink.getvalue() == "G1 X1.5 Y2 E0.1 F1200\nG1 X123456789.25\n"
+    f.g1_xy(x, [2.0] * 61, [0.1] + [0.0] * 60, [1200] * 61)
+    lines = sink.getvalue().splitlines()
+    assert lines[0] == "G1 X1.5 Y2 E0.1 F1200"
+    assert lines[1] == "G1 X2.5"
+    assert lines[-1] == "G1 X123456789.25"
+    assert len(lines) == 61

@@ -67,6 +67,11 @@ def format_e(value: float) -> str:
     return format_number(value, E_DIGITS)
 
 
+#: Moves from which :meth:`GcodeFormatter.g1_xy` builds the text on arrays
+#: (:func:`g1_text`); shorter runs are written line by line, which is faster
+#: for them (measured on a walk's many short paths).
+_BULK_MOVES = 48
+
 #: Integer digits the vectorised formatter writes (a larger value goes the slow way).
 _INT_DIGITS = 7
 
@@ -407,7 +412,10 @@ class GcodeFormatter:
         f_new = fk != np.concatenate(
             [[-1 if self.feed_mm_min is None else self.feed_mm_min], fk[:-1]]
         )
-        text = g1_text(x[keep], y[keep], e[keep], fk, (x_new[keep], y_new[keep], f_new))
+        # A short run costs more as arrays than line by line (a walk's paths).
+        text = None
+        if keep.size >= _BULK_MOVES:
+            text = g1_text(x[keep], y[keep], e[keep], fk, (x_new[keep], y_new[keep], f_new))
         if text is None:
             self._g1_lines(x[keep], y[keep], e[keep], fk, (x_new[keep], y_new[keep], f_new))
         else:
