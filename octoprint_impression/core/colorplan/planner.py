@@ -71,6 +71,7 @@ from ..image.mapping import (
 from ..image.quantize import weighted_kmeans
 from ..image.segment import Superpixels, superpixels
 from ..image.smooth import STRUCTURE_WEIGHT, border_matrix, smooth_assignment, texture_level
+from ..image.structure import keep_local_contrast
 from ..palette import gamut_mixes, palette_colors, plan_mixes
 from ..progress import Progress
 from .model import NO_PAINT, ColorPlan, PlanMix
@@ -323,12 +324,19 @@ def intent_targets(
     """The colours the superpixels aim at under a rendering intent.
 
     ``colorimetric``: their means as they are; ``perceptual``: mapped into the
-    gamut of ``candidates_lab`` (:func:`~.image.mapping.fit_perceptual`).
+    gamut of ``candidates_lab`` (:func:`~.image.mapping.fit_perceptual`), each
+    superpixel's lightness contrast to its neighbours kept where the map
+    compressed it (:func:`~.image.structure.keep_local_contrast`).
     """
     if intent != "perceptual" or sp.count == 0:
         return sp.mean_lab, None
     pmap = fit_perceptual(sp.mean_lab, sp.sizes, candidates_lab)
-    return pmap(sp.mean_lab), pmap
+    lightness = candidates_lab[:, 0]
+    # The tones are compressed globally; a stroke keeps its contrast to its surround.
+    targets = keep_local_contrast(
+        sp.labels, sp.mean_lab, pmap(sp.mean_lab), (float(lightness.min()), float(lightness.max()))
+    )
+    return targets, pmap
 
 
 def assign_superpixels(

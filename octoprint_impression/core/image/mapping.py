@@ -42,6 +42,7 @@ from scipy.spatial import ConvexHull, QhullError
 from ..color import delta_e00
 from ..errors import ConfigError
 from ..progress import Progress
+from .tone import histogram_segment
 
 __all__ = [
     "AUTO_BUDGET",
@@ -329,7 +330,11 @@ def fit_perceptual(
         # The picture lies (mostly) beyond one end of the gamut: keep some of its range.
         mid = min(max(0.5 * (o_lo + o_hi), g_lo + want / 2), g_hi - want / 2)
         o_lo, o_hi = mid - want / 2, mid + want / 2
-    knots = _lightness_knots(i_lo, i_hi, float(o_lo), float(o_hi), g_hi - g_lo)
+    # By the picture's histogram: a span of tones it hardly uses (a black
+    # surround) costs the tones it is full of no contrast.
+    knots = _lightness_knots(
+        i_lo, i_hi, float(o_lo), float(o_hi), g_hi - g_lo, (sample_lab[:, 0], weights)
+    )
     lmap = PerceptualMap((i_lo, i_hi), (float(o_lo), float(o_hi)), None, knots=knots)
     hull = None
     if gamut.shape[0] >= 5:
@@ -359,10 +364,20 @@ def fit_perceptual(
 
 
 def _lightness_knots(
-    i_lo: float, i_hi: float, o_lo: float, o_hi: float, gamut_range: float
+    i_lo: float,
+    i_hi: float,
+    o_lo: float,
+    o_hi: float,
+    gamut_range: float,
+    samples: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[tuple[float, ...], tuple[float, ...]] | None:
     """Knots that compress only the ends: lightness within the gamut, away from its
-    ends by :data:`LIGHTNESS_KNEE` of its range, is kept; None when that cannot be."""
+    ends by :data:`LIGHTNESS_KNEE` of its range, is kept; None when that cannot be.
+
+    With ``samples`` (the picture's lightness values and weights) each end is
+    compressed by the picture's histogram (:func:`~.tone.histogram_segment`),
+    so the tones it uses keep their contrast; without, linearly.
+    """
     knee = LIGHTNESS_KNEE * gamut_range
     if knee <= 0:
         return None
@@ -373,6 +388,13 @@ def _lightness_knots(
     xs, ys = [i_lo], [o_lo]
     for x in (k_lo, k_hi, i_hi):
         if x > xs[-1] + 1e-9:
-            xs.append(x)
-            ys.append(x if x in (k_lo, k_hi) else o_hi)
+            y = x if x in (k_lo, k_hi) else o_hi
+            compressed = (x == k_lo and i_lo < o_lo) or (x == i_hi and i_hi > o_hi)
+            if samples is not None and compressed:
+                sx, sy = histogram_segment(*samples, xs[-1], x, ys[-1], y)
+                xs.extend(float(v) for v in sx[1:])
+                ys.extend(float(v) for v in sy[1:])
+            else:
+                xs.append(x)
+                ys.append(y)
     return tuple(xs), tuple(ys)

@@ -1,0 +1,96 @@
+"""Local lightness contrast kept through the perceptual intent's tone compression.
+
+The perceptual intent maps the picture's lightness into the gamut's
+(:func:`~.mapping.fit_perceptual`); where the picture's range is wider than
+the gamut's, every tone of the compressed span loses contrast, and with it
+every stroke in those tones.  On scikit-image's retina (a black surround at
+L* 0, the fundus at L* 35-60, the gamut of cyan, magenta and yellow from
+L* 42) the vessels, 8 L* darker than the fundus beside them, were aimed
+2 L* darker, and with mixes 3-4 L* apart nearly every vessel superpixel took
+its ground's mix.  A print needs its global tones compressed, but the eye
+reads a stroke by its contrast to what is right around it, as local tone
+mapping of HDR photographs keeps it.
+
+So :func:`keep_local_contrast` gives back to each superpixel the lightness
+contrast it had to its neighbours in the picture: its target lightness is
+set to its neighbours' mean target lightness (border-weighted) plus its
+source contrast to them, wherever the map left it less than that and the
+source contrast is more than grain (:data:`MIN_CONTRAST_L`).  A stroke, a
+star or a letter gets its contrast back; so does texture, which the
+smoothing and the look-alike merge then judge as before (their structure
+test scales with the texture around).  Only lightness changes; the result
+stays within the gamut's lightness range, and a picture the map did not
+compress is unchanged.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .smooth import border_matrix
+
+__all__ = ["MIN_CONTRAST_L", "keep_local_contrast", "local_lightness_contrast"]
+
+#: Source lightness contrast (L*) to the neighbours below which a superpixel is
+#: left as the map made it: grain.
+MIN_CONTRAST_L = 2.0
+
+
+def local_lightness_contrast(labels: np.ndarray, lightness: np.ndarray) -> np.ndarray:
+    """Each superpixel's L* less its neighbours' border-weighted mean L*, ``(n,)`` (0: no neighbour)."""
+    n = len(lightness)
+    w = border_matrix(labels, n)
+    degree = np.asarray(w.sum(axis=1)).ravel()
+    around = (w @ lightness) / np.maximum(degree, 1e-12)
+    return np.where(degree > 0, lightness - around, 0.0)
+
+
+def keep_local_contrast(
+    labels: np.ndarray,
+    source_lab: np.ndarray,
+    targets_lab: np.ndarray,
+    lightness_range: tuple[float, float],
+) -> np.ndarray:
+    """Targets whose superpixels keep the lightness contrast to their neighbours they had.
+
+    Parameters
+    ----------
+    labels
+        int ``(rows, cols)``: superpixel per cell (0..n-1), -1 off the paint.
+    source_lab
+        ``(n, 3)`` the superpixels' mean CIELAB in the picture.
+    targets_lab
+        ``(n, 3)`` their targets after the intent's map.
+    lightness_range
+        The gamut's lightness ``(lo, hi)``: changed targets stay within it.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(n, 3)`` targets; only L* changes, and only where the map reduced a
+        contrast of more than :data:`MIN_CONTRAST_L`.
+
+    Examples
+    --------
+    A dark strip between two light ones keeps its 10 L* after a map that
+    halved it (and so do the light ones, whose only neighbour it is):
+
+    >>> import numpy as np
+    >>> labels = np.repeat(np.arange(3), 4)[None, :].repeat(4, axis=0)
+    >>> src = np.array([[60.0, 0, 0], [50.0, 0, 0], [60.0, 0, 0]])
+    >>> tgt = np.array([[60.0, 0, 0], [55.0, 0, 0], [60.0, 0, 0]])
+    >>> keep_local_contrast(labels, src, tgt, (40.0, 90.0))[:, 0].tolist()
+    [65.0, 50.0, 65.0]
+    """
+    src = np.asarray(source_lab, float)
+    out = np.asarray(targets_lab, float).copy()
+    if len(out) < 2:
+        return out
+    src_contrast = local_lightness_contrast(labels, src[:, 0])
+    tgt_contrast = local_lightness_contrast(labels, out[:, 0])
+    tgt_around = out[:, 0] - tgt_contrast
+    # More contrast than the map left, never less; the sign is the source's.
+    more = (np.abs(src_contrast) > MIN_CONTRAST_L) & (np.abs(src_contrast) > np.abs(tgt_contrast))
+    lo, hi = lightness_range
+    out[more, 0] = np.clip(tgt_around[more] + src_contrast[more], lo, hi)
+    return out
