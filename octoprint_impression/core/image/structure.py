@@ -15,10 +15,13 @@ So :func:`keep_local_contrast` gives back to each superpixel the lightness
 contrast it had to its neighbours in the picture: its target lightness is
 set to its neighbours' mean target lightness (border-weighted) plus its
 source contrast to them, wherever the map left it less than that and the
-source contrast is more than grain (:data:`MIN_CONTRAST_L`).  A stroke, a
-star or a letter gets its contrast back; so does texture, which the
-smoothing and the look-alike merge then judge as before (their structure
-test scales with the texture around).  Only lightness changes; the result
+source contrast stands out from the texture around it: more than
+:data:`MIN_CONTRAST_L` plus :data:`~.smooth.TEXTURE_FACTOR` times the
+texture level (the least, over its neighbours, of each one's median border
+contrast: a vessel has smooth fundus beside it, a blotch of sand has blotches
+all round).  A
+stroke, a star or a letter gets its contrast back; grain and texture stay
+as the map made them.  Only lightness changes; the result
 stays within the gamut's lightness range, and a picture the map did not
 compress is unchanged.
 """
@@ -27,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .smooth import border_matrix
+from .smooth import TEXTURE_FACTOR, border_matrix
 
 __all__ = ["MIN_CONTRAST_L", "keep_local_contrast", "local_lightness_contrast"]
 
@@ -72,25 +75,53 @@ def keep_local_contrast(
 
     Examples
     --------
-    A dark strip between two light ones keeps its 10 L* after a map that
-    halved it (and so do the light ones, whose only neighbour it is):
+    A dark strip on a smooth ground keeps its 10 L* after a map that halved
+    it (its neighbours, half of whose border it is, stand out by 5 and keep
+    that; the ground beyond is left as it was):
 
     >>> import numpy as np
-    >>> labels = np.repeat(np.arange(3), 4)[None, :].repeat(4, axis=0)
-    >>> src = np.array([[60.0, 0, 0], [50.0, 0, 0], [60.0, 0, 0]])
-    >>> tgt = np.array([[60.0, 0, 0], [55.0, 0, 0], [60.0, 0, 0]])
+    >>> labels = np.repeat(np.arange(7), 4)[None, :].repeat(4, axis=0)
+    >>> src = np.array([[60.0, 0, 0]] * 3 + [[50.0, 0, 0]] + [[60.0, 0, 0]] * 3)
+    >>> tgt = np.array([[60.0, 0, 0]] * 3 + [[55.0, 0, 0]] + [[60.0, 0, 0]] * 3)
     >>> keep_local_contrast(labels, src, tgt, (40.0, 90.0))[:, 0].tolist()
-    [65.0, 50.0, 65.0]
+    [60.0, 60.0, 62.5, 50.0, 62.5, 60.0, 60.0]
     """
     src = np.asarray(source_lab, float)
     out = np.asarray(targets_lab, float).copy()
     if len(out) < 2:
         return out
     src_contrast = local_lightness_contrast(labels, src[:, 0])
+    w = border_matrix(labels, len(out)).tocoo()
+    picture = np.abs(src[w.row, 0] - src[w.col, 0])
+    # The texture around: the least, over the neighbours, of each one's median
+    # border contrast.  A vessel has a neighbour of smooth fundus, whose
+    # borders are mostly fundus, on either side; a blotch of sand has blotches
+    # all round.
+    median = _weighted_row_median(w.row, picture, w.data, len(out))
+    level = np.full(len(out), np.inf)
+    np.minimum.at(level, w.row, median[w.col])
+    level[~np.isfinite(level)] = 0.0
     tgt_contrast = local_lightness_contrast(labels, out[:, 0])
     tgt_around = out[:, 0] - tgt_contrast
     # More contrast than the map left, never less; the sign is the source's.
     more = (np.abs(src_contrast) > MIN_CONTRAST_L) & (np.abs(src_contrast) > np.abs(tgt_contrast))
+    more &= np.abs(src_contrast) > MIN_CONTRAST_L + TEXTURE_FACTOR * level
     lo, hi = lightness_range
     out[more, 0] = np.clip(tgt_around[more] + src_contrast[more], lo, hi)
+    return out
+
+
+def _weighted_row_median(
+    rows: np.ndarray, values: np.ndarray, weights: np.ndarray, n: int
+) -> np.ndarray:
+    """Per row 0..n-1, the weighted median of ``values`` (0 for a row with none)."""
+    order = np.lexsort((values, rows))
+    r, v, cw = rows[order], values[order], np.cumsum(weights[order])
+    total = np.bincount(r, weights[order], minlength=n)
+    before = np.concatenate([[0.0], np.cumsum(total)[:-1]])
+    # The first entry of each row whose cumulative weight reaches half the row's.
+    at = np.searchsorted(cw, before + 0.5 * total - 1e-9)
+    out = np.zeros(n)
+    has = total > 0
+    out[has] = v[np.minimum(at[has], len(v) - 1)]
     return out

@@ -25,8 +25,10 @@ __all__ = ["UNIFORM_SHARE", "histogram_segment"]
 #: Share of the output range spread evenly over the input span (the rest goes
 #: by the picture's histogram).
 UNIFORM_SHARE = 0.15
-#: Bins over the compressed span (input lightness).
+#: Most bins over the compressed span (input lightness); fewer for few
+#: samples (about 16 samples a bin), so a sparse histogram is no staircase.
 _BINS = 32
+_SAMPLES_PER_BIN = 16
 
 
 def histogram_segment(
@@ -58,14 +60,15 @@ def histogram_segment(
     >>> tones = np.linspace(40.0, 50.0, 101)
     >>> xs, ys = histogram_segment(tones, np.ones(101), 0, 50, 40, 50)
     >>> [round(float(np.interp(x, xs, ys)), 1) for x in (0.0, 20.0, 40.0, 50.0)]
-    [40.0, 40.6, 41.6, 50.0]
+    [40.0, 40.6, 42.3, 50.0]
     """
-    edges = np.linspace(x0, x1, _BINS + 1)
+    inside = (values >= x0) & (values <= x1)
+    bins = int(np.clip(inside.sum() // _SAMPLES_PER_BIN, 1, _BINS))
+    edges = np.linspace(x0, x1, bins + 1)
     width = np.diff(edges)
     out_range = y1 - y0
     if x1 - x0 <= 1e-9 or out_range <= 0:
-        return edges, np.linspace(y0, y1, _BINS + 1)
-    inside = (values >= x0) & (values <= x1)
+        return edges, np.linspace(y0, y1, bins + 1)
     hist = np.histogram(values[inside], bins=edges, weights=weights[inside])[0]
     total = hist.sum()
     share = width / width.sum()
