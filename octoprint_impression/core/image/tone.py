@@ -24,7 +24,7 @@ __all__ = ["UNIFORM_SHARE", "histogram_segment"]
 
 #: Share of the output range spread evenly over the input span (the rest goes
 #: by the picture's histogram).
-UNIFORM_SHARE = 0.15
+UNIFORM_SHARE = 0.4
 #: Most bins over the compressed span (input lightness); fewer for few
 #: samples (about 16 samples a bin), so a sparse histogram is no staircase.
 _BINS = 32
@@ -60,7 +60,7 @@ def histogram_segment(
     >>> tones = np.linspace(40.0, 50.0, 101)
     >>> xs, ys = histogram_segment(tones, np.ones(101), 0, 50, 40, 50)
     >>> [round(float(np.interp(x, xs, ys)), 1) for x in (0.0, 20.0, 40.0, 50.0)]
-    [40.0, 40.6, 42.3, 50.0]
+    [40.0, 41.6, 44.0, 50.0]
     """
     inside = (values >= x0) & (values <= x1)
     bins = int(np.clip(inside.sum() // _SAMPLES_PER_BIN, 1, _BINS))
