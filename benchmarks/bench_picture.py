@@ -4,6 +4,7 @@ Usage::
 
     .venv/bin/python benchmarks/bench_picture.py                 # strokes + photographs
     .venv/bin/python benchmarks/bench_picture.py --only strokes retina
+    .venv/bin/python benchmarks/bench_picture.py --only thin    # vessels, lettering
     .venv/bin/python benchmarks/bench_picture.py --set image.dither=true
     .venv/bin/python benchmarks/bench_picture.py --png benchmarks/images/after
 
@@ -28,6 +29,12 @@ the figures are those of the predicted print's top layer, not of the plan.
   retractions from the simulator.  Targets: L* r ≥ 0.85 on portraits,
   landscapes and close-ups, ≥ 0.75 on the star field; at least 4 mixes; print
   ΔE00 at most 1.35 × the floor.
+* **Thin dark structure** (``--only thin``): the retina's vessels, hand-drawn
+  lettering and the cameraman's tripod legs, found by a ridge filter on the
+  source at print scale (:mod:`vessels`); *kept dark*: the share of their
+  length whose planned lightness is darker than the surround by at least
+  half of the source's contrast; *own mix*: the share of their cells whose
+  mix differs from the surround's.
 * The colour plan's own stage times (``times_s``), so the cost of the
   segmentation refinement shows.
 
@@ -50,8 +57,9 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 sys.path.insert(0, os.path.dirname(HERE))
 
-from bench_plan import _blurred_corr, _floor, _photo  # noqa: E402
+from bench_plan import _blurred_corr, _floor, _photo, resampled_lab  # noqa: E402
 from common import markdown_table  # noqa: E402
+from vessels import score_vessels, vessel_mask  # noqa: E402
 
 from octoprint_impression.core import color  # noqa: E402
 from octoprint_impression.core.colorplan.planner import plan_preview_rgba  # noqa: E402
@@ -79,6 +87,14 @@ PHOTOS = (
     ("motorcycle", "close-up", "motorcycle_left.png"),
     ("hubble", "star field", "hubble_deep_field.jpg"),
     ("retina", "close-up", "retina.jpg"),
+)
+#: Pictures whose thin dark structure is scored (:mod:`vessels`): the retina's
+#: vessels, and two the code was not tuned on: hand-drawn lettering and the
+#: cameraman's tripod legs.  (label, kind, skimage.data file)
+THIN_PHOTOS = (
+    ("retina", "vessels", "retina.jpg"),
+    ("text", "lettering", "text.png"),
+    ("camera", "tripod legs", "camera.png"),
 )
 
 
@@ -287,6 +303,38 @@ def bench_photos(names: list[str] | None, overrides: list[str], png: str | None)
     return out
 
 
+def bench_thin(names: list[str] | None, overrides: list[str]) -> list[dict]:
+    """Thin dark structure kept in the plan (:mod:`vessels`): vessels, lettering, tripod legs."""
+    from octoprint_impression.core.colorplan.planner import make_color_plan
+
+    rows, out = [], []
+    for label, kind, file_name in THIN_PHOTOS:
+        if names and label not in names:
+            continue
+        image = _photo(file_name)
+        settings = settings_from_dict(
+            apply_overrides({"placement": {"width_mm": WIDTH_MM}}, overrides)
+        )
+        lab, paint = resampled_lab(image, settings)
+        plan = make_color_plan(image, settings)
+        cell = plan.cell_pitch_mm
+        mask = vessel_mask(lab[..., 0], paint, cell)
+        mix_l = np.array([m.lab[0] for m in plan.mixes])
+        cells = plan.cells.astype(np.int64)
+        planned = np.where(cells >= 0, mix_l[np.maximum(cells, 0)], 0.0)
+        score = score_vessels(lab[..., 0], planned, mask, paint, cell, cells)
+        row = {"photo": label, "kind": kind, "kept": score.kept, "own_mix": score.own_mix}
+        row["length_mm"] = score.length_mm
+        out.append(row)
+        rows.append(
+            [label, kind, f"{score.length_mm:.0f}", f"{score.kept:.0%}", f"{score.own_mix:.0%}"]
+        )
+    print(f"\n### Thin dark structure ({WIDTH_MM:g} mm wide, the colour plan)\n")
+    head = ["picture", "structure", "length mm", "kept dark", "own mix"]
+    print(markdown_table(head, rows))
+    return out
+
+
 def _save_pngs(folder: str, label: str, image: LoadedImage, res: Any) -> None:
     """source | plan | predicted print side by side, 4 px per mm, as one small PNG."""
     from PIL import Image
@@ -329,9 +377,11 @@ def main(argv: list[str] | None = None) -> int:
     result: dict[str, Any] = {"settings": args.set}
     if not only or "strokes" in only:
         result["strokes"] = bench_strokes(args.set, args.png)
-    photos = [n for n in only if n != "strokes"]
+    photos = [n for n in only if n not in ("strokes", "thin")]
     if not only or photos:
         result["photos"] = bench_photos(photos or None, args.set, args.png)
+    if not only or "thin" in only:
+        result["thin"] = bench_thin(None, args.set)
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(result, fh, indent=1)
