@@ -331,12 +331,9 @@ def intent_targets(
     if intent != "perceptual" or sp.count == 0:
         return sp.mean_lab, None
     pmap = fit_perceptual(sp.mean_lab, sp.sizes, candidates_lab)
-    lightness = candidates_lab[:, 0]
     # The tones are compressed globally; a stroke keeps its contrast to its surround.
-    targets = keep_local_contrast(
-        sp.labels, sp.mean_lab, pmap(sp.mean_lab), (float(lightness.min()), float(lightness.max()))
-    )
-    return targets, pmap
+    gamut_l = (float(candidates_lab[:, 0].min()), float(candidates_lab[:, 0].max()))
+    return keep_local_contrast(sp.labels, sp.mean_lab, pmap(sp.mean_lab), gamut_l), pmap
 
 
 def assign_superpixels(
