@@ -50,6 +50,7 @@ from ..image.mapping import (
 from ..image.quantize import weighted_kmeans
 from ..image.segment import Superpixels
 from ..image.smooth import STRUCTURE_WEIGHT
+from ..image.structure import keep_local_contrast
 from ..palette import gamut_mixes, palette_colors, plan_mixes
 from ..progress import Progress
 from .model import PlanMix
@@ -277,12 +278,16 @@ def intent_targets(
     """The colours the superpixels aim at under a rendering intent.
 
     ``colorimetric``: their means as they are; ``perceptual``: mapped into the
-    gamut of ``candidates_lab`` (:func:`~..image.mapping.fit_perceptual`).
+    gamut of ``candidates_lab`` (:func:`~..image.mapping.fit_perceptual`), each
+    superpixel's lightness contrast to its neighbours kept where the map
+    compressed it (:func:`~..image.structure.keep_local_contrast`).
     """
     if not rendering_intent(intent).fits_gamut or sp.count == 0:
         return sp.mean_lab, None
     pmap = fit_perceptual(sp.mean_lab, sp.sizes, candidates_lab)
-    return pmap(sp.mean_lab), pmap
+    # The tones are compressed globally; a stroke keeps its contrast to its surround.
+    gamut_l = (float(candidates_lab[:, 0].min()), float(candidates_lab[:, 0].max()))
+    return keep_local_contrast(sp.labels, sp.mean_lab, pmap(sp.mean_lab), gamut_l), pmap
 
 
 def assign_superpixels(
