@@ -22,7 +22,7 @@ from .core.errors import ConfigError
 from .delivery import DeliveryGuard
 from .octoprint_compat import keep_slice_analysis
 from .preview_jobs import PreviewJob, PreviewManager
-from .slicer import EXTENSION_TREE, ImpressionSlicer, slicer_properties
+from .slicer import EXTENSION_TREE, SLICER_TYPE, ImpressionSlicer, slicer_properties
 from .suggestions import SuggestionManager
 from .worker import WarmWorker, WorkerJob
 
@@ -85,14 +85,13 @@ class ImpressionPlugin(
 
     def cancel_slicing_of(self, gcode_path: str) -> bool:
         """Cancel the slicing job writing ``gcode_path`` (a local storage path)."""
-        # FileManager keeps (slicer, source, temporary target) per destination;
-        # the temporary target is the key our slicer knows the job by.
-        jobs = getattr(self._file_manager, "_slicing_jobs", {})
-        entry = jobs.get(("local", gcode_path))
-        if not entry or entry[0] != "impression":
-            return False
-        self.slicer.cancel(entry[2])
-        return True
+        target = ("local", gcode_path)
+        # Busy: the file manager runs a slice to it, which may not have reached our slicer.
+        busy = target in self._file_manager.get_busy_files()
+        started = self.slicing_events.get(gcode_path)
+        if started is not None and started["status"] == "started":
+            busy = busy and started["slicer"] == SLICER_TYPE
+        return self.slicer.cancel_target(target, pending=busy)
 
     def _preview_part(self, job: PreviewJob, part: str) -> None:
         # The tab fetches the part at once instead of at its next poll.

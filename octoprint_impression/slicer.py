@@ -8,7 +8,9 @@
   would add the empty temporary file as G-code.  Every failure is returned
   as ``(False, reason)``.
 - The pipeline runs in a child process (:mod:`.worker`); jobs are tracked by
-  ``machinecode_path`` (all that OctoPrint's ``cancel_slicing`` forwards).
+  ``machinecode_path`` (all that OctoPrint's ``cancel_slicing`` forwards) and by the
+  storage target they write (:meth:`ImpressionSlicer.cancel_target`, for the plugin's own
+  cancel command).
 - Bed size comes from the OctoPrint printer profile's build volume.
 """
 
@@ -169,6 +171,10 @@ class ImpressionSlicer:
         self._lock = threading.Lock()
         self._jobs: dict[str, WorkerJob] = {}
         self._cancelled: set[str] = set()
+        # (location, path) in OctoPrint's storage -> machinecode_path, and the targets
+        # cancelled before their do_slice began.
+        self._targets: dict[tuple[str, str], str] = {}
+        self._cancelled_targets: set[tuple[str, str]] = set()
         self._slots = threading.BoundedSemaphore(_MAX_CONCURRENT_SLICES)
         # The analysis of the last successful slice of each image (absolute path), for
         # OctoPrint 2.0 which can drop it (octoprint_compat.keep_slice_analysis).
@@ -258,6 +264,13 @@ class ImpressionSlicer:
     ) -> tuple[bool, Any]:
         if machinecode_path is None:
             machinecode_path = os.path.splitext(model_path)[0] + ".gcode"
+        target = _storage_target(on_progress, on_progress_args)
+        if target is not None:
+            with self._lock:
+                self._targets[target] = machinecode_path
+                if target in self._cancelled_targets:
+                    self._cancelled_targets.discard(target)
+                    self._cancelled.add(machinecode_path)
         started = time.monotonic()
         try:
             return self._slice(
@@ -283,6 +296,8 @@ class ImpressionSlicer:
             with self._lock:
                 self._jobs.pop(machinecode_path, None)
                 self._cancelled.discard(machinecode_path)
+                if target is not None and self._targets.get(target) == machinecode_path:
+                    del self._targets[target]
             self._logger.debug(
                 "Slicing job for %s took %.1f s", model_path, time.monotonic() - started
             )
@@ -357,6 +372,21 @@ class ImpressionSlicer:
             self._logger.info("Cancelling slicing job %s", machinecode_path)
             job.cancel()
 
+    def cancel_target(self, target: tuple[str, str], *, pending: bool) -> bool:
+        """Cancel the slice writing ``target`` (``(location, path)`` in OctoPrint's storage).
+
+        ``pending``: the file manager lists the target as busy, so a slice whose
+        ``do_slice`` has not begun yet is cancelled when it begins.  True if cancelled.
+        """
+        with self._lock:
+            machinecode_path = self._targets.get(target)
+            if machinecode_path is None:
+                if pending:
+                    self._cancelled_targets.add(target)
+                return pending
+        self.cancel(machinecode_path)
+        return True
+
     def shutdown(self) -> None:
         with self._lock:
             jobs = list(self._jobs.items())
@@ -369,6 +399,21 @@ class ImpressionSlicer:
             with contextlib.suppress(OSError):
                 if os.path.dirname(os.path.realpath(path)) == tmp and os.path.getsize(path) == 0:
                     os.unlink(path)
+
+
+def _storage_target(on_progress: Any, args: Any) -> tuple[str, str] | None:
+    """The storage ``(location, path)`` a slice started by OctoPrint's file manager writes.
+
+    ``FileManager.slice`` asks for progress through its public ``on_slicing_progress(slicer,
+    source_location, source_path, destination_location, destination_path)`` (the values a
+    ProgressPlugin receives too), so its arguments name the target; the temporary
+    ``machinecode_path`` does not.  None for any other caller.
+    """
+    if getattr(on_progress, "__name__", "") != "on_slicing_progress":
+        return None
+    if not isinstance(args, (tuple, list)) or len(args) != 5:
+        return None
+    return str(args[3]), str(args[4])
 
 
 def _progress_reporter(on_progress: Any, args: Any, kwargs: Any) -> Any:
