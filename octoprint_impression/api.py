@@ -46,7 +46,14 @@ from octoprint.access.permissions import Permissions
 from . import settings as plugin_settings
 from .api_errors import api_error, worker_error
 from .calibration_api import CALIBRATION_COMMANDS
-from .core.config import DIALECTS, field_schema, settings_from_dict, settings_to_dict
+from .core.config import (
+    DIALECTS,
+    MARLIN_INPLACE,
+    MARLIN_VTOOLS,
+    field_schema,
+    settings_from_dict,
+    settings_to_dict,
+)
 from .core.errors import ConfigError
 from .slicer import PROFILE_KEYS, build_settings
 from .worker import WorkerCancelled, WorkerError
@@ -75,14 +82,14 @@ _SLICING_EVENTS = {
 def dialects() -> list[dict[str, str]]:
     """The firmware dialects with a one-line hint of the set-up each needs."""
     info = {
-        "marlin-inplace": (
+        MARLIN_INPLACE: (
             gettext("Marlin, one tool redefined per mix (M163/M164)"),
             gettext(
                 "Marlin with MIXING_EXTRUDER (Geeetech, ZONESTAR): T0 stays selected and each "
                 "mix redefines it, so OctoPrint's default printer profile sends every mix."
             ),
         ),
-        "marlin-vtools": (
+        MARLIN_VTOOLS: (
             gettext("Marlin virtual tools (M163/M164, T)"),
             gettext(
                 "Marlin with MIXING_EXTRUDER and MIXING_VIRTUAL_TOOLS, one tool per mix; "

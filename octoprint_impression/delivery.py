@@ -29,6 +29,7 @@ from typing import Any, Optional
 
 from flask_babel import gettext, ngettext
 
+from .core.config import MARLIN_INPLACE
 from .core.errors import ConfigError
 from .core.gcode.delivery import (
     Delivery,
@@ -46,8 +47,6 @@ MIXING_PROFILE_ID = "impression_mixing"
 #: Its tool count at least: Marlin's default ``MIXING_VIRTUAL_TOOLS``, so one profile fits
 #: every job (the writer refuses more than 16 virtual tools).
 MIXING_PROFILE_MIN_TOOLS = 16
-#: The dialect that needs no tool beyond the first.
-INPLACE_DIALECT = "marlin-inplace"
 FIXES = ("printer_profile", "dialect")
 #: How long the pause at print start waits for OctoPrint to leave "Starting".
 PAUSE_WAIT_S = 10.0
@@ -315,7 +314,7 @@ class DeliveryGuard:
             before = self.check(file=file)
             self.select_mixing_profile(before["needed_extruders"])
         elif fix == "dialect":
-            self._set_dialect(INPLACE_DIALECT)
+            self._set_dialect(MARLIN_INPLACE)
         else:
             raise ValueError(fix)
         after = self.check(file=file)

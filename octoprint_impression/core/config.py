@@ -26,6 +26,8 @@ from .ratios import parse_ratios
 
 __all__ = [
     "DIALECTS",
+    "MARLIN_INPLACE",
+    "MARLIN_VTOOLS",
     "ImageParams",
     "Inlet",
     "MachineParams",
@@ -48,8 +50,12 @@ __all__ = [
     "settings_to_dict",
 ]
 
+#: The default dialect: T0 stays selected and each mix redefines it (M163/M164).
+MARLIN_INPLACE = "marlin-inplace"
+#: One Marlin virtual tool per mix (M163/M164, then T<n>).
+MARLIN_VTOOLS = "marlin-vtools"
 #: Firmware dialects the G-code writer knows (see ``core.gcode.dialects``).
-DIALECTS = ("marlin-inplace", "marlin-vtools", "marlin-direct", "reprapfirmware", "kalico")
+DIALECTS = (MARLIN_INPLACE, MARLIN_VTOOLS, "marlin-direct", "reprapfirmware", "kalico")
 
 _HEX_RE = re.compile(r"^#?([0-9a-fA-F]{6})$")
 _LAB_RE = re.compile(
@@ -349,7 +355,7 @@ class MachineParams:
     ``{bed_width_mm}``, ``{bed_depth_mm}``, ``{layers}`` and ``{name}``.
     """
 
-    dialect: str = field(default="marlin-inplace", metadata={"choices": DIALECTS})
+    dialect: str = field(default=MARLIN_INPLACE, metadata={"choices": DIALECTS})
     bed_width_mm: float = field(default=200.0, metadata=_rng(10, 2000))
     bed_depth_mm: float = field(default=200.0, metadata=_rng(10, 2000))
     max_height_mm: float = field(default=200.0, metadata=_rng(1, 2000))

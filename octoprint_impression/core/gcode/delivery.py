@@ -24,7 +24,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Optional
 
-from ..config import DIALECTS, Settings
+from ..config import DIALECTS, MARLIN_INPLACE, MARLIN_VTOOLS, Settings
 from ..errors import ConfigError
 
 __all__ = [
@@ -112,9 +112,9 @@ def dialect_tools(settings: Settings, n_mixes: int) -> frozenset[int]:
     """
     name = settings.machine.dialect
     first = settings.machine.first_vtool
-    if name == "marlin-inplace":
+    if name == MARLIN_INPLACE:
         return frozenset({first, 0})
-    if name == "marlin-vtools":
+    if name == MARLIN_VTOOLS:
         return frozenset({*range(first, first + max(n_mixes, 1)), 0})
     if name == "reprapfirmware":
         return frozenset({RRF_MIXING_TOOL})

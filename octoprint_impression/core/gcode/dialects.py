@@ -45,7 +45,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from ..colorplan.model import PlanMix
-from ..config import DIALECTS, Settings
+from ..config import DIALECTS, MARLIN_INPLACE, MARLIN_VTOOLS, Settings
 from ..errors import ConfigError
 from ..ratios import RATIO_DIGITS, normalised_ratios
 from .delivery import RRF_MIXING_TOOL, dialect_tools
@@ -135,7 +135,7 @@ def _check_marlin_tool(tool: int, field: str) -> None:
 
 
 class MarlinInplace(Dialect):
-    name = "marlin-inplace"
+    name = MARLIN_INPLACE
 
     def __init__(self, mixes: Sequence[PlanMix], settings: Settings) -> None:
         super().__init__(mixes, settings)
@@ -153,7 +153,7 @@ class MarlinInplace(Dialect):
 
 
 class MarlinVtools(Dialect):
-    name = "marlin-vtools"
+    name = MARLIN_VTOOLS
 
     def __init__(self, mixes: Sequence[PlanMix], settings: Settings) -> None:
         super().__init__(mixes, settings)

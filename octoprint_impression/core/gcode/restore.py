@@ -40,7 +40,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Optional
 
-from ..config import DIALECTS, Settings
+from ..config import DIALECTS, MARLIN_INPLACE, MARLIN_VTOOLS, Settings
 from ..errors import ConfigError
 from ..ratios import format_ratios, normalised_ratios, parse_ratios
 
@@ -117,7 +117,7 @@ class RestorePlan:
 
     def lines(self) -> list[str]:
         """The G-code that puts the mixing tools back (the same at the end and on a cancel)."""
-        if self.dialect in ("marlin-inplace", "marlin-vtools"):
+        if self.dialect in (MARLIN_INPLACE, MARLIN_VTOOLS):
             out = []
             for tool in sorted({0, *self.tools}):
                 ratios = self._t0_mix() if tool == 0 else self._default(tool)
@@ -152,9 +152,9 @@ def plan_for_settings(settings: Settings, n_mixes: int) -> RestorePlan:
     n_inlets = len(settings.palette.inlets)
     first = settings.machine.first_vtool
     tools: tuple[int, ...] = ()
-    if dialect == "marlin-inplace":
+    if dialect == MARLIN_INPLACE:
         tools = (first,)  # rewritten at every switch
-    elif dialect == "marlin-vtools":
+    elif dialect == MARLIN_VTOOLS:
         tools = tuple(range(first, first + max(n_mixes, 1)))  # one per mix
     after = parse_ratios(settings.machine.after_print_mix, n_inlets)
     # normalised now, so the plan read back from the header is this one
