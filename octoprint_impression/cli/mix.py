@@ -30,14 +30,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import re
 import sys
 from typing import Any
 
 import numpy as np
 
 from ..core import color, mixing
-from ..core.config import PaletteParams
+from ..core.config import HEX_COLOR_RE, PaletteParams
 from ..core.fileio import atomic_output
 from ..core.palette import colour_model
 from . import (
@@ -53,7 +52,6 @@ from . import (
 #: A recipe: the filaments' hexes and their ratios.
 Recipe = tuple[tuple[str, ...], tuple[float, ...]]
 
-_HEX = re.compile(r"^#[0-9a-fA-F]{6}$")
 #: A recipes file larger than this is refused (a million recipes is ~100 MB).
 MAX_RECIPES_BYTES = 256 << 20
 
@@ -88,7 +86,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _check_hex(value: Any, where: str) -> str:
-    if not isinstance(value, str) or not _HEX.match(value.strip()):
+    match = HEX_COLOR_RE.match(value.strip()) if isinstance(value, str) else None
+    if match is None or not match.group(1):  # the recipes' form is #rrggbb
         raise UsageError(f"{where}: {value!r} is not a hex colour #rrggbb")
     return value.strip().lower()
 

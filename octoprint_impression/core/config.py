@@ -26,6 +26,7 @@ from .ratios import parse_ratios
 
 __all__ = [
     "DIALECTS",
+    "HEX_COLOR_RE",
     "MARLIN_INPLACE",
     "MARLIN_VTOOLS",
     "ImageParams",
@@ -57,7 +58,8 @@ MARLIN_VTOOLS = "marlin-vtools"
 #: Firmware dialects the G-code writer knows (see ``core.gcode.dialects``).
 DIALECTS = (MARLIN_INPLACE, MARLIN_VTOOLS, "marlin-direct", "reprapfirmware", "kalico")
 
-_HEX_RE = re.compile(r"^#?([0-9a-fA-F]{6})$")
+#: An sRGB hex colour: group 1 the ``#`` (optional), group 2 the six digits.
+HEX_COLOR_RE = re.compile(r"^(#?)([0-9a-fA-F]{6})$")
 _LAB_RE = re.compile(
     r"^\s*(?:lab\s*\(\s*)?(-?\d+(?:\.\d+)?)\s*[, ]\s*(-?\d+(?:\.\d+)?)\s*[, ]\s*"
     r"(-?\d+(?:\.\d+)?)\s*\)?\s*$",
@@ -85,9 +87,9 @@ def parse_color(text: str) -> tuple[str, tuple[float, float, float]]:
     ValueError
         If the text is neither form, or L is outside 0..100.
     """
-    m = _HEX_RE.match(text.strip())
+    m = HEX_COLOR_RE.match(text.strip())
     if m:
-        h = m.group(1)
+        h = m.group(2)
         return "hex", tuple(int(h[i : i + 2], 16) / 255.0 for i in (0, 2, 4))  # type: ignore[return-value]
     m = _LAB_RE.match(text)
     if m:
