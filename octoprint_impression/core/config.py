@@ -26,6 +26,7 @@ from .ratios import parse_ratios
 
 __all__ = [
     "DIALECTS",
+    "GAMUT_PALETTE_MODES",
     "HEX_COLOR_RE",
     "MARLIN_INPLACE",
     "MARLIN_VTOOLS",
@@ -209,6 +210,10 @@ class Spool:
 # --------------------------------------------------------------------------- image
 
 PALETTE_MODES = ("auto", "nearest", "distinct")
+#: The palette modes that choose from the whole mixing gamut, so a job may use ``image.k``
+#: mixes however few the palette lists (``core.colorplan.modes`` checks this against its
+#: table; here so that the plugin shell can ask without loading the pipeline).
+GAMUT_PALETTE_MODES = frozenset({"auto"})
 INTENTS = ("perceptual", "colorimetric")
 
 

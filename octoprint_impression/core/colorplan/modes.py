@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import ImageParams, Settings
+from ..config import GAMUT_PALETTE_MODES, ImageParams, Settings
 from ..errors import ConfigError
 from ..image.mapping import (
     AUTO_BUDGET,
@@ -235,6 +235,9 @@ PALETTE_MODE_METHODS: dict[str, PaletteMode] = {
     "nearest": PaletteMode(_palette_candidates, _choose_nearest),
     "distinct": PaletteMode(_palette_candidates, _choose_distinct, one_mix_per_cluster=True),
 }
+assert GAMUT_PALETTE_MODES == {
+    name for name, mode in PALETTE_MODE_METHODS.items() if mode.candidates is auto_candidates
+}, "config.GAMUT_PALETTE_MODES names the modes that choose from the gamut"
 
 
 def _method(table: dict[str, Any], name: str, key: str) -> Any:

@@ -24,7 +24,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Optional
 
-from ..config import DIALECTS, MARLIN_INPLACE, MARLIN_VTOOLS, Settings
+from ..config import DIALECTS, GAMUT_PALETTE_MODES, MARLIN_INPLACE, MARLIN_VTOOLS, Settings
 from ..errors import ConfigError
 
 __all__ = [
@@ -126,10 +126,11 @@ def dialect_tools(settings: Settings, n_mixes: int) -> frozenset[int]:
 def max_mixes(settings: Settings) -> int:
     """The most mixes a job sliced with ``settings`` can use.
 
-    ``image.k`` clusters; modes ``nearest``/``distinct`` pick them from the palette's mixes.
+    ``image.k`` clusters; a mode that chooses from the gamut (``auto``) has as many mixes,
+    the others (``nearest``/``distinct``) pick them from the palette's mixes.
     """
     k = settings.image.k
-    if settings.image.palette_mode == "auto":
+    if settings.image.palette_mode in GAMUT_PALETTE_MODES:
         return k
     return max(1, min(k, len(settings.palette.mixes)))
 
