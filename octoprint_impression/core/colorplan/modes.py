@@ -47,7 +47,7 @@ from ..image.mapping import (
     map_distinct,
     map_nearest,
 )
-from ..image.quantize import weighted_kmeans
+from ..image.quantize import Clusters, weighted_kmeans
 from ..image.segment import Superpixels
 from ..image.smooth import STRUCTURE_WEIGHT
 from ..palette import gamut_mixes, palette_colors, plan_mixes
@@ -185,6 +185,14 @@ def _choose_auto(
     return _nearest_chosen(chosen, targets, candidates_lab, progress, lightness_weight), extra
 
 
+def _clusters(
+    sp: Superpixels, targets: np.ndarray, opts: ImageParams, progress: Progress
+) -> Clusters:
+    # k-means on the superpixels' targets, weighted by their sizes: the first 80 % of
+    # the choice's progress in the palette modes (nearest, distinct).
+    return weighted_kmeans(targets, sp.sizes, opts.k, seed=opts.seed, progress=progress.sub(0, 0.8))
+
+
 def _choose_nearest(
     sp: Superpixels,
     targets: np.ndarray,
@@ -194,9 +202,7 @@ def _choose_nearest(
     budget: int,
     lightness_weight: float,
 ) -> tuple[np.ndarray, dict[str, Any]]:
-    clusters = weighted_kmeans(
-        targets, sp.sizes, opts.k, seed=opts.seed, progress=progress.sub(0, 0.8)
-    )
+    clusters = _clusters(sp, targets, opts, progress)
     chosen = np.unique(map_nearest(clusters.centers, candidates_lab, lightness_weight))
     sp_mix = _nearest_chosen(chosen, targets, candidates_lab, progress, lightness_weight)
     return sp_mix, {"clusters": int(clusters.centers.shape[0])}
@@ -211,9 +217,7 @@ def _choose_distinct(
     budget: int,
     lightness_weight: float,
 ) -> tuple[np.ndarray, dict[str, Any]]:
-    clusters = weighted_kmeans(
-        targets, sp.sizes, opts.k, seed=opts.seed, progress=progress.sub(0, 0.8)
-    )
+    clusters = _clusters(sp, targets, opts, progress)
     # One different mix per cluster is this mode's promise; reassigning
     # superpixels to their nearest chosen mix would undo it.
     progress.report(1.0)
