@@ -26,6 +26,10 @@ from .ratios import parse_ratios
 
 __all__ = [
     "DIALECTS",
+    "GAMUT_PALETTE_MODES",
+    "HEX_COLOR_RE",
+    "MARLIN_INPLACE",
+    "MARLIN_VTOOLS",
     "ImageParams",
     "Inlet",
     "MachineParams",
@@ -48,10 +52,15 @@ __all__ = [
     "settings_to_dict",
 ]
 
+#: The default dialect: T0 stays selected and each mix redefines it (M163/M164).
+MARLIN_INPLACE = "marlin-inplace"
+#: One Marlin virtual tool per mix (M163/M164, then T<n>).
+MARLIN_VTOOLS = "marlin-vtools"
 #: Firmware dialects the G-code writer knows (see ``core.gcode.dialects``).
-DIALECTS = ("marlin-inplace", "marlin-vtools", "marlin-direct", "reprapfirmware", "kalico")
+DIALECTS = (MARLIN_INPLACE, MARLIN_VTOOLS, "marlin-direct", "reprapfirmware", "kalico")
 
-_HEX_RE = re.compile(r"^#?([0-9a-fA-F]{6})$")
+#: An sRGB hex colour: group 1 the ``#`` (optional), group 2 the six digits.
+HEX_COLOR_RE = re.compile(r"^(#?)([0-9a-fA-F]{6})$")
 _LAB_RE = re.compile(
     r"^\s*(?:lab\s*\(\s*)?(-?\d+(?:\.\d+)?)\s*[, ]\s*(-?\d+(?:\.\d+)?)\s*[, ]\s*"
     r"(-?\d+(?:\.\d+)?)\s*\)?\s*$",
@@ -79,9 +88,9 @@ def parse_color(text: str) -> tuple[str, tuple[float, float, float]]:
     ValueError
         If the text is neither form, or L is outside 0..100.
     """
-    m = _HEX_RE.match(text.strip())
+    m = HEX_COLOR_RE.match(text.strip())
     if m:
-        h = m.group(1)
+        h = m.group(2)
         return "hex", tuple(int(h[i : i + 2], 16) / 255.0 for i in (0, 2, 4))  # type: ignore[return-value]
     m = _LAB_RE.match(text)
     if m:
@@ -201,6 +210,10 @@ class Spool:
 # --------------------------------------------------------------------------- image
 
 PALETTE_MODES = ("auto", "nearest", "distinct")
+#: The palette modes that choose from the whole mixing gamut, so a job may use ``image.k``
+#: mixes however few the palette lists (``core.colorplan.modes`` checks this against its
+#: table; here so that the plugin shell can ask without loading the pipeline).
+GAMUT_PALETTE_MODES = frozenset({"auto"})
 INTENTS = ("perceptual", "colorimetric")
 
 
@@ -349,7 +362,7 @@ class MachineParams:
     ``{bed_width_mm}``, ``{bed_depth_mm}``, ``{layers}`` and ``{name}``.
     """
 
-    dialect: str = field(default="marlin-inplace", metadata={"choices": DIALECTS})
+    dialect: str = field(default=MARLIN_INPLACE, metadata={"choices": DIALECTS})
     bed_width_mm: float = field(default=200.0, metadata=_rng(10, 2000))
     bed_depth_mm: float = field(default=200.0, metadata=_rng(10, 2000))
     max_height_mm: float = field(default=200.0, metadata=_rng(1, 2000))

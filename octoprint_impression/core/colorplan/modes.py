@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import ImageParams, Settings
+from ..config import GAMUT_PALETTE_MODES, ImageParams, Settings
 from ..errors import ConfigError
 from ..image.mapping import (
     AUTO_BUDGET,
@@ -47,7 +47,7 @@ from ..image.mapping import (
     map_distinct,
     map_nearest,
 )
-from ..image.quantize import weighted_kmeans
+from ..image.quantize import Clusters, weighted_kmeans
 from ..image.segment import Superpixels
 from ..image.smooth import STRUCTURE_WEIGHT
 from ..image.structure import keep_local_contrast
@@ -186,6 +186,14 @@ def _choose_auto(
     return _nearest_chosen(chosen, targets, candidates_lab, progress, lightness_weight), extra
 
 
+def _clusters(
+    sp: Superpixels, targets: np.ndarray, opts: ImageParams, progress: Progress
+) -> Clusters:
+    # k-means on the superpixels' targets, weighted by their sizes: the first 80 % of
+    # the choice's progress in the palette modes (nearest, distinct).
+    return weighted_kmeans(targets, sp.sizes, opts.k, seed=opts.seed, progress=progress.sub(0, 0.8))
+
+
 def _choose_nearest(
     sp: Superpixels,
     targets: np.ndarray,
@@ -195,9 +203,7 @@ def _choose_nearest(
     budget: int,
     lightness_weight: float,
 ) -> tuple[np.ndarray, dict[str, Any]]:
-    clusters = weighted_kmeans(
-        targets, sp.sizes, opts.k, seed=opts.seed, progress=progress.sub(0, 0.8)
-    )
+    clusters = _clusters(sp, targets, opts, progress)
     chosen = np.unique(map_nearest(clusters.centers, candidates_lab, lightness_weight))
     sp_mix = _nearest_chosen(chosen, targets, candidates_lab, progress, lightness_weight)
     return sp_mix, {"clusters": int(clusters.centers.shape[0])}
@@ -212,9 +218,7 @@ def _choose_distinct(
     budget: int,
     lightness_weight: float,
 ) -> tuple[np.ndarray, dict[str, Any]]:
-    clusters = weighted_kmeans(
-        targets, sp.sizes, opts.k, seed=opts.seed, progress=progress.sub(0, 0.8)
-    )
+    clusters = _clusters(sp, targets, opts, progress)
     # One different mix per cluster is this mode's promise; reassigning
     # superpixels to their nearest chosen mix would undo it.
     progress.report(1.0)
@@ -236,6 +240,9 @@ PALETTE_MODE_METHODS: dict[str, PaletteMode] = {
     "nearest": PaletteMode(_palette_candidates, _choose_nearest),
     "distinct": PaletteMode(_palette_candidates, _choose_distinct, one_mix_per_cluster=True),
 }
+assert GAMUT_PALETTE_MODES == {
+    name for name, mode in PALETTE_MODE_METHODS.items() if mode.candidates is auto_candidates
+}, "config.GAMUT_PALETTE_MODES names the modes that choose from the gamut"
 
 
 def _method(table: dict[str, Any], name: str, key: str) -> Any:
