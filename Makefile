@@ -94,18 +94,29 @@ serve: $(STAMP)
 	@echo ">> OctoPrint on http://$(HOST):$(PORT) -- Ctrl-C stops it"
 	$(BIN)/octoprint serve --basedir "$(BASEDIR)" --host $(HOST) --port $(PORT) $(ROOT_FLAG)
 
-# VERSIONS_BESIDE_FIRMWARE=yes runs the version runs (one at a time) beside the firmware tests
-# instead of after the whole suite (docs/ci.md); the venvs are made before the suite either way.
+# Where the version runs go (docs/ci.md); the venvs are made before the suite either way.
+# VERSIONS_BESIDE_MAIN=yes (default): one at a time beside the main suite's first part, whose
+# two workers leave about a core idle while they wait on OctoPrint, Chromium and the workers;
+# VERSIONS_BESIDE_FIRMWARE=yes: one at a time beside the firmware tests instead; both no:
+# two at a time after the whole suite.
+VERSIONS_BESIDE_MAIN ?= yes
 VERSIONS_BESIDE_FIRMWARE ?= no
+VERSIONS_CMD := $(VERSION_ENV) VERSION_JOBS=1 scripts/version_runs.sh $(VENV) $(EXTRA_PYTHONS)
 ifeq ($(VERSIONS_BESIDE_FIRMWARE),yes)
-BESIDE := $(VERSION_ENV) VERSION_JOBS=1 scripts/version_runs.sh $(VENV) $(EXTRA_PYTHONS)
+BESIDE_ENV := BESIDE_FIRMWARE="$(VERSIONS_CMD)"
+VERSIONS_AFTER := no
+else ifeq ($(VERSIONS_BESIDE_MAIN),yes)
+BESIDE_ENV := BESIDE_MAIN="$(VERSIONS_CMD)"
+VERSIONS_AFTER := no
+else
+VERSIONS_AFTER := yes
 endif
 
 test: $(STAMP) chromium firmware-tools $(EXTRA_STAMPS)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
-	@BESIDE_FIRMWARE="$(BESIDE)" scripts/test_suite.sh $(BIN)/python $(TEST_JOBS) $(PYTEST_ARGS)
-	@if [ "$(VERSIONS_BESIDE_FIRMWARE)" != yes ]; then $(MAKE) --no-print-directory versions; fi
+	@$(BESIDE_ENV) scripts/test_suite.sh $(BIN)/python $(TEST_JOBS) $(PYTEST_ARGS)
+	@if [ "$(VERSIONS_AFTER)" = yes ]; then $(MAKE) --no-print-directory versions; fi
 
 versions: $(EXTRA_STAMPS)
 	@$(VERSION_ENV) scripts/version_runs.sh $(VENV) $(EXTRA_PYTHONS)

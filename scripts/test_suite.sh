@@ -8,9 +8,12 @@
 #   2. the `serial` tests alone: they count the machine's worker processes and temporary
 #      G-code files;
 #   3. the `firmware` tests, in one process: Marlin's simulator keeps both cores busy and
-#      misses its timing when much else runs beside it.  BESIDE_FIRMWARE, when set, is a
-#      command run beside them (the Makefile's VERSIONS_BESIDE_FIRMWARE=yes: the version
-#      runs, one at a time); its failure fails the script.
+#      misses its timing when much else runs beside it.
+#
+# BESIDE_MAIN, when set, is a command run beside part 1 (the Makefile's default: the version
+# runs, one at a time), waited for before part 2 (whose tests would count its processes);
+# BESIDE_FIRMWARE likewise beside part 3 (VERSIONS_BESIDE_FIRMWARE=yes).  Its failure fails
+# the script, after the parts have run.
 #
 # JOBS 1 runs part 1 without xdist.  A `-m EXPR` among the arguments narrows both parts.  A part that the arguments leave empty (pytest's exit 5,
 # e.g. `make test PYTEST_ARGS=tests/core`) is skipped; both empty is exit 5.  Each part
@@ -48,9 +51,33 @@ run_part() {  # run_part NAME MARKERS [ARGS...]: sets $rc
     echo ">> pytest, $name: exit $rc after $(( $(date +%s) - start )) s"
 }
 
+beside_rc=0
+start_beside() {  # start_beside WHERE COMMAND: sets $beside
+    beside=
+    if [ -n "$2" ]; then
+        echo ">> beside $1: $2"
+        bash -c "$2" &
+        beside=$!
+    fi
+}
+wait_beside() {  # wait_beside WHERE: waits for $beside, sets $beside_rc when it failed
+    local r
+    if [ -n "$beside" ]; then
+        wait "$beside"
+        r=$?
+        echo ">> beside $1: exit $r"
+        if [ "$r" != 0 ]; then beside_rc=$r; fi
+        beside=
+    fi
+}
+
+start=$(date +%s)
+start_beside "part 1" "${BESIDE_MAIN:-}"
 run_part "part 1 of 3 ($JOBS workers)" "$(with_user "not serial and not firmware")" \
     "${parallel[@]}" "${args[@]}"
 first=$rc
+wait_beside "part 1"
+echo ">> part 1 and what ran beside it: $(( $(date +%s) - start )) s"
 if [ "$first" != 0 ] && [ "$first" != 5 ]; then
     exit "$first"
 fi
@@ -59,21 +86,12 @@ second=$rc
 if [ "$second" != 0 ] && [ "$second" != 5 ]; then
     exit "$second"
 fi
-beside=
-if [ -n "${BESIDE_FIRMWARE:-}" ]; then
-    echo ">> beside the firmware tests: $BESIDE_FIRMWARE"
-    bash -c "$BESIDE_FIRMWARE" &
-    beside=$!
-fi
+start_beside "the firmware tests" "${BESIDE_FIRMWARE:-}"
 run_part "part 3 of 3 (firmware tests)" "$(with_user "firmware")" "${args[@]}"
 third=$rc
-if [ -n "$beside" ]; then
-    wait "$beside"
-    beside_rc=$?
-    echo ">> beside the firmware tests: exit $beside_rc"
-    if [ "$beside_rc" != 0 ]; then
-        exit "$beside_rc"
-    fi
+wait_beside "the firmware tests"
+if [ "$beside_rc" != 0 ]; then
+    exit "$beside_rc"
 fi
 if [ "$first" = 5 ] && [ "$second" = 5 ] && [ "$third" = 5 ]; then
     exit 5
