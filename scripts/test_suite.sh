@@ -3,8 +3,9 @@
 #
 #   1. everything not marked `serial` or `firmware`, on JOBS pytest-xdist workers
 #      (`--dist loadfile`, with tests/conftest.py's scheduler: a file's tests on one worker,
-#      so a module's fixtures and its order stay as they are, and all browser tests on one,
-#      so one Chromium renders at a time; each worker has its own OctoPrint server);
+#      so a module's fixtures and its order stay as they are, and the browser files in
+#      JOBS/2 groups of one worker each, so one Chromium per group renders at a time; each
+#      worker has its own OctoPrint server);
 #   2. the `serial` tests alone: they count the machine's worker processes and temporary
 #      G-code files;
 #   3. the `firmware` tests, in one process: Marlin's simulator keeps both cores busy and
@@ -39,6 +40,9 @@ with_user() { if [ -n "$user" ]; then echo "($user) and ($1)"; else echo "$1"; f
 parallel=()
 if [ "$JOBS" -gt 1 ]; then
     parallel=(-n "$JOBS" --dist loadfile)
+    # Browser files in JOBS/2 groups (tests/conftest.py), one Chromium rendering per group:
+    # with more workers than cores most of them wait on OctoPrint and the slicing workers.
+    export IMPRESSION_BROWSER_GROUPS=${IMPRESSION_BROWSER_GROUPS:-$((JOBS / 2))}
 fi
 
 run_part() {  # run_part NAME MARKERS [ARGS...]: sets $rc

@@ -23,7 +23,9 @@ saved to ``test-artifacts/<test name>-<n>.png``.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -46,22 +48,48 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
             item.add_marker(pytest.mark.server)
 
 
+#: Groups the browser files are dealt into (scripts/test_suite.sh sets it with TEST_JOBS
+#: above 2): one Chromium per group renders at a time.
+BROWSER_GROUPS_ENV = "IMPRESSION_BROWSER_GROUPS"
+
+
+def browser_groups(files: list[Path], groups: int) -> dict[str, int]:
+    """Browser test files -> group: the largest file first into the lightest group.
+
+    A file's size stands in for its run time (its tests each load OctoPrint's UI), so the
+    groups come out about as long as each other; the same files give the same groups.
+    """
+    load = [0] * max(1, groups)
+    out = {}
+    for path in sorted(files, key=lambda p: (-p.stat().st_size, p.name)):
+        g = load.index(min(load))
+        load[g] += path.stat().st_size
+        out[f"tests/browser/{path.name}"] = g
+    return out
+
+
 @pytest.hookimpl(optionalhook=True)
 def pytest_xdist_make_scheduler(config: pytest.Config, log: Any) -> Any:
-    """``--dist loadfile`` (scripts/test_suite.sh) with the browser tests as one group.
+    """``--dist loadfile`` (scripts/test_suite.sh) with the browser tests in few groups.
 
-    A file's tests stay on one worker, in order, with its module fixtures; all browser tests
-    share one worker, so one Chromium renders at a time while the other worker runs the rest
-    (two at once on two cores made a page miss its 20 s click timeout under load).
+    A file's tests stay on one worker, in order, with its module fixtures; the browser tests
+    share one worker (``IMPRESSION_BROWSER_GROUPS`` > 1: that many), so one Chromium renders
+    at a time per group while the other workers run the rest (two at once on two cores made
+    a page miss its 20 s click timeout under load).
     """
     if config.getvalue("dist") != "loadfile":
         return None
     from xdist.scheduler import LoadFileScheduling
 
+    files = sorted((Path(__file__).parent / "browser").glob("test_*.py"))
+    groups = browser_groups(files, int(os.environ.get(BROWSER_GROUPS_ENV) or 1))
+
     class BrowserTogether(LoadFileScheduling):
         def _split_scope(self, nodeid: str) -> str:
             path = nodeid.split("::", 1)[0]
-            return "tests/browser" if path.startswith("tests/browser/") else path
+            if path.startswith("tests/browser/"):
+                return f"tests/browser#{groups.get(path, 0)}"
+            return path
 
     return BrowserTogether(config, log)
 
