@@ -22,10 +22,29 @@ LOGS=test-artifacts/versions
 mkdir -p "$LOGS"
 JOBS=${VERSION_JOBS:-2}
 
-# What catches version breakage: the pure core (pipeline, G-code, CLI in real subprocesses,
-# OctoPrint's own G-code analysis of our output, the golden G-code files byte for byte), the
-# architecture rules, and the CLI's bad-input corpus.
-CORE=(tests/core tests/test_architecture.py tests/hardening/test_corpus_cli.py)
+# What catches version breakage: the libraries' APIs as the package calls them, not the
+# main run's whole core suite again (the same Python code on other releases of the same
+# libraries).  Every module imported (IMPORT_ALL below); whole jobs through the pipeline
+# (SLIC, k-means, gamut mapping, cleanup, toolpaths, G-code in every dialect, OctoPrint's
+# own analysis of it); the golden G-code files byte for byte and the simulator on them
+# (OpenCV figures, Pillow pictures); the CLI in real subprocesses and its bad-input corpus
+# (Pillow's decoders); and a test file per library call the pipeline does not reach: image
+# decoding (Pillow), the photo measurement (OpenCV), the calibration refit and correction
+# (scipy.optimize), the cleanup and smoothing (scikit-image, scipy.ndimage), centre lines
+# (skimage.morphology), the mixing model (colour-science), spool suggestions, the intents'
+# comparison, the fidelity figures (OpenCV) and the calibration prints; the core's doc
+# examples; the architecture rules.  Every function of the package that calls scipy,
+# scikit-image, OpenCV, colour-science or Pillow runs in these tests, except the
+# large-image alpha reduction and the shell's calibration photo (docs/ci.md).
+CORE=(tests/core/test_pipeline.py tests/core/test_gcode_writer.py tests/core/test_simulate.py
+      tests/core/test_gcode_dialects.py tests/core/test_cli_convert.py tests/core/test_cli_plan.py
+      tests/hardening/test_corpus_cli.py tests/core/test_image_io.py
+      tests/core/test_measure_photo.py tests/core/test_calibration_refit.py
+      tests/core/test_calibration_correction.py tests/core/test_image_cleanup.py
+      tests/core/test_image_smooth.py tests/core/test_centreline.py tests/core/test_mixing.py
+      tests/core/test_suggest.py tests/core/test_intent_compare.py tests/core/test_evaluate.py
+      tests/core/test_calibration.py octoprint_impression/core
+      tests/test_architecture.py)
 SMOKE=(tests/core/test_pipeline.py tests/core/test_cli_convert.py tests/test_architecture.py)
 IMPORT_ALL='import importlib, pkgutil, octoprint_impression as p
 for m in pkgutil.walk_packages(p.__path__, "octoprint_impression."):
@@ -52,7 +71,7 @@ q() { printf '%q ' "$@"; }
 
 lb=$VENV/lower-bounds/bin/python
 add "lower bounds (Python 3.9, constraints/lower-bounds.txt): core" \
-    "$(q "$lb" -m pytest "${PYTEST[@]}" "${CORE[@]}")" 3
+    "$(q "$lb" -c "$IMPORT_ALL") && $(q "$lb" -m pytest "${PYTEST[@]}" "${CORE[@]}")" 3
 add "lower bounds (Python 3.9, OctoPrint 1.11.0): OctoPrint start + REST slice" \
     "$(q "$lb" -m pytest "${PYTEST[@]}" "${SERVER[@]}")" 2
 if [ -n "${OCTOPRINT2_VENV:-}" ]; then
@@ -79,7 +98,8 @@ for i in "${!versions[@]}"; do
     v=${versions[$i]}
     py=$VENV/py$v/bin/python
     if [ "$i" = $((${#versions[@]} - 1)) ]; then
-        add "Python $v: core" "$(q "$py" -m pytest "${PYTEST[@]}" "${CORE[@]}")" 3
+        add "Python $v: core" \
+            "$(q "$py" -c "$IMPORT_ALL") && $(q "$py" -m pytest "${PYTEST[@]}" "${CORE[@]}")" 3
         add "Python $v: OctoPrint start + REST slice" \
             "$(q "$py" -m pytest "${PYTEST[@]}" "${SERVER[@]}")" 2
     else
