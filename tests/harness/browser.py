@@ -25,6 +25,8 @@ CHROMIUM_FLAGS = [
 
 # Generous: the first page load compiles all of OctoPrint's (unbundled, debug-free) assets.
 UI_TIMEOUT_MS = 60_000
+#: Every other page action's limit (the context's default timeout).
+ACTION_TIMEOUT_MS = 60_000
 
 
 def chromium_path() -> str:
@@ -100,7 +102,10 @@ def new_logged_in_page(
         options["extra_http_headers"] = {"Accept-Language": language}
     state = sessions.get(user) if sessions is not None else None
     context = browser.new_context(storage_state=state, **options)
-    context.set_default_timeout(20_000)
+    # A click or a wait gives up after a minute: a page whose main thread a loaded machine
+    # starves missed 20 s (a click on the settings button, two Chromiums at load 20); a
+    # longer limit costs nothing when the page answers, only a real failure waits longer.
+    context.set_default_timeout(ACTION_TIMEOUT_MS)
     page = context.new_page()
     if state is not None:
         page.goto(server.base_url + "/", wait_until="domcontentloaded")
