@@ -95,11 +95,12 @@ serve: $(STAMP)
 	$(BIN)/octoprint serve --basedir "$(BASEDIR)" --host $(HOST) --port $(PORT) $(ROOT_FLAG)
 
 # Where the version runs go (docs/ci.md); the venvs are made before the suite either way.
-# VERSIONS_BESIDE_MAIN=yes (default): one at a time beside the main suite's first part, whose
-# two workers leave about a core idle while they wait on OctoPrint, Chromium and the workers;
-# VERSIONS_BESIDE_FIRMWARE=yes: one at a time beside the firmware tests instead; both no:
-# two at a time after the whole suite.
-VERSIONS_BESIDE_MAIN ?= yes
+# Both no (the default): two at a time after the whole suite.  VERSIONS_BESIDE_MAIN=yes: one
+# at a time beside the main suite's first part, whose two workers leave about a core idle
+# while they wait on OctoPrint, Chromium and the workers (off: beside it, a timing-bound
+# OctoPrint 2.0 print test failed once); VERSIONS_BESIDE_FIRMWARE=yes: beside the firmware
+# tests instead.
+VERSIONS_BESIDE_MAIN ?= no
 VERSIONS_BESIDE_FIRMWARE ?= no
 VERSIONS_CMD := $(VERSION_ENV) VERSION_JOBS=1 scripts/version_runs.sh $(VENV) $(EXTRA_PYTHONS)
 ifeq ($(VERSIONS_BESIDE_FIRMWARE),yes)
