@@ -161,12 +161,9 @@ MAX_FUNCTION_LINES = 100
 MAX_MODULE_LINES = 600
 #: The same for a JavaScript file: a view model and the parts it drives live apart.
 MAX_JS_LINES = 600
-#: Functions still waiting for their split, by the stage that owns them.  Only these
-#: names may be longer, and only while they are; remove an entry once it is split.
-PENDING_SPLITS = {
-    "octoprint_impression/core/image/cleanup.py": {"merge_small_regions"},
-    "octoprint_impression/core/image/smooth.py": {"smooth_assignment"},
-}
+#: Functions still waiting for their split, by module.  Only these names may be longer,
+#: and only while they are; remove an entry once it is split.
+PENDING_SPLITS: dict[str, set[str]] = {}
 
 
 def long_functions(source: str, limit: int = MAX_FUNCTION_LINES) -> list[tuple[str, int]]:

@@ -191,29 +191,57 @@ def merge_small_regions(
     if small.size == 0:
         return cells.copy(), 0
     nbr = _adjacency(lab, n)
-    parent = np.arange(n + 1)
-    area_l = area.tolist()
-    mix_l = mix.tolist()
     # Only regions below the bound are ever judged, and a region below it is
     # made of regions that were below it from the start: sum only those.
     sums = None if render_error is None else render_error.region_sums(lab, n, area < bound)
     structure = None
     if render_error is not None and render_error.structure_weight > 0:
         structure = _Structure(render_error, render_error.region_means(lab, n), min_stroke_cells)
-    heap = [(area_l[r], r) for r in small.tolist()]
-    heapq.heapify(heap)
-    merged = 0
-    total = len(heap)
+    m = _Merger(nbr, np.arange(n + 1), area.tolist(), mix.tolist(), sums, structure)
+    merged = m.run(small.tolist(), bound, min_cells, min_stroke_cells, max_mean_error, progress)
+    # Resolve each region to its root's mix (roots never change mix).
+    final = np.asarray(m.parent)
+    while True:
+        nxt = final[final]
+        if np.array_equal(nxt, final):
+            break
+        final = nxt
+    out_mix = np.asarray(m.mix)[final]
+    out = out_mix[lab].astype(cells.dtype)
+    out[lab == 0] = NO_PAINT
+    return out, merged
 
-    def absorb(src: int, dst: int) -> None:
+
+class _Merger:
+    """The regions of :func:`merge_small_regions` as they merge, smallest first.
+
+    ``nbr[r]`` maps each neighbour of region ``r`` to their border's length,
+    ``parent`` points a merged region at the one it joined, ``area`` and ``mix``
+    are per region; ``sums`` and ``structure`` weigh the picture (``None``: not).
+    """
+
+    def __init__(
+        self,
+        nbr: list[dict[int, int]],
+        parent: np.ndarray,
+        area: list[int],
+        mix: list[int],
+        sums: np.ndarray | None,
+        structure: _Structure | None,
+    ) -> None:
+        self.nbr, self.parent, self.area, self.mix = nbr, parent, area, mix
+        self.sums, self.structure = sums, structure
+
+    def absorb(self, src: int, dst: int) -> None:
         """Move region ``src`` into ``dst`` (cells take ``dst``'s mix)."""
-        area_l[dst] += area_l[src]
-        area_l[src] = 0
-        parent[src] = dst
-        if sums is not None:
-            sums[dst] += sums[src]
-        if structure is not None:
-            structure.colour_sums[dst] += structure.colour_sums[src]
+        nbr, area = self.nbr, self.area
+        area[dst] += area[src]
+        area[src] = 0
+        self.parent[src] = dst
+        if self.sums is not None:
+            self.sums[dst] += self.sums[src]
+        if self.structure is not None:
+            self.structure.colour_sums[dst] += self.structure.colour_sums[src]
         into = nbr[dst]
         into.pop(src, None)
         for s, b in nbr[src].items():
@@ -225,7 +253,7 @@ def merge_small_regions(
             ns[dst] = ns.get(dst, 0) + b
         nbr[src] = {}
 
-    def cheapest(r: int, short: bool = False) -> int:
+    def cheapest(self, r: int, max_mean_error: float, short: bool = False) -> int:
         """The neighbour whose mix renders ``r`` best, or -1 when that costs too much.
 
         A ``short`` thin region is not worth its travel for its colour: only
@@ -233,74 +261,80 @@ def merge_small_regions(
         surround's texture keeps it (a star on a smooth sky does, a fleck on
         a cluttered wall does not).
         """
-        assert sums is not None
-        row = sums[r]
+        assert self.sums is not None
+        nbr, area, mix, structure = self.nbr, self.area, self.mix, self.structure
+        row = self.sums[r]
         # Least error, then the longest border, the larger region, the lower id.
-        t = min(nbr[r], key=lambda s: (row[mix_l[s]], -nbr[r][s], -area_l[s], s))
+        t = min(nbr[r], key=lambda s: (row[mix[s]], -nbr[r][s], -area[s], s))
         if short:
             cost = 0.0
             if structure is not None:
                 cost = structure.cost(
-                    r, mix_l[t], nbr[r], mix_l, area_l, texture_scale=SHORT_TEXTURE_SCALE
+                    r, mix[t], nbr[r], mix, area, texture_scale=SHORT_TEXTURE_SCALE
                 )
         else:
-            cost = row[mix_l[t]] - row[mix_l[r]]
-            if structure is not None and structure.is_stroke(area_l[r], nbr[r]):
-                cost += structure.cost(r, mix_l[t], nbr[r], mix_l, area_l)
-        if cost > max_mean_error * area_l[r]:
+            cost = row[mix[t]] - row[mix[r]]
+            if structure is not None and structure.is_stroke(area[r], nbr[r]):
+                cost += structure.cost(r, mix[t], nbr[r], mix, area)
+        if cost > max_mean_error * area[r]:
             return -1
         return t
 
-    done = 0
-    while heap:
-        a, r = heapq.heappop(heap)
-        done += 1
-        if progress is not None and done % 4096 == 0:
-            progress.report(min(done / total, 1.0))
-        if parent[r] != r or area_l[r] >= bound:
-            continue
-        if area_l[r] != a:
-            heapq.heappush(heap, (area_l[r], r))
-            continue
-        if not nbr[r]:
-            continue  # an island in transparency: nothing to merge into
-        border = sum(nbr[r].values())
-        # Mean width 2 area / border, length border / 2 (see _Structure.is_stroke).
-        short_thin = 2 * area_l[r] <= THIN_WIDTH_CELLS * border and border < 2 * min_stroke_cells
-        if area_l[r] < min_cells or (short_thin and sums is None):
-            t = max(nbr[r].items(), key=lambda kv: (kv[1], area_l[kv[0]], -kv[0]))[0]
-        elif sums is None:
-            continue  # without the picture only the minimum area and length apply
-        else:
-            t = cheapest(r, short=short_thin)
-            if t < 0:
-                continue  # picture structure: it stays
-        newly = [s for s in nbr[r] if s != t and mix_l[s] == mix_l[t]]
-        absorb(r, t)
-        merged += 1
-        root = t
-        # Regions of t's mix that r touched are now connected to t: one region.
-        for s in newly:
-            if parent[s] != s:
+    def run(
+        self,
+        small: list[int],
+        bound: int,
+        min_cells: int,
+        min_stroke_cells: int,
+        max_mean_error: float,
+        progress: Progress | None,
+    ) -> int:
+        """Merge the regions ``small`` (below ``bound`` cells); how many changed mix."""
+        nbr, parent, area, mix = self.nbr, self.parent, self.area, self.mix
+        heap = [(area[r], r) for r in small]
+        heapq.heapify(heap)
+        merged = 0
+        total = len(heap)
+        done = 0
+        while heap:
+            a, r = heapq.heappop(heap)
+            done += 1
+            if progress is not None and done % 4096 == 0:
+                progress.report(min(done / total, 1.0))
+            if parent[r] != r or area[r] >= bound:
                 continue
-            if area_l[s] > area_l[root] or (area_l[s] == area_l[root] and s < root):
-                absorb(root, s)
-                root = s
+            if area[r] != a:
+                heapq.heappush(heap, (area[r], r))
+                continue
+            if not nbr[r]:
+                continue  # an island in transparency: nothing to merge into
+            border = sum(nbr[r].values())
+            # Mean width 2 area / border, length border / 2 (see _Structure.is_stroke).
+            short_thin = 2 * area[r] <= THIN_WIDTH_CELLS * border and border < 2 * min_stroke_cells
+            if area[r] < min_cells or (short_thin and self.sums is None):
+                t = max(nbr[r].items(), key=lambda kv: (kv[1], area[kv[0]], -kv[0]))[0]
+            elif self.sums is None:
+                continue  # without the picture only the minimum area and length apply
             else:
-                absorb(s, root)
-        if area_l[root] < bound:
-            heapq.heappush(heap, (area_l[root], root))
-    # Resolve each region to its root's mix (roots never change mix).
-    final = np.asarray(parent)
-    while True:
-        nxt = final[final]
-        if np.array_equal(nxt, final):
-            break
-        final = nxt
-    out_mix = np.asarray(mix_l)[final]
-    out = out_mix[lab].astype(cells.dtype)
-    out[lab == 0] = NO_PAINT
-    return out, merged
+                t = self.cheapest(r, max_mean_error, short=short_thin)
+                if t < 0:
+                    continue  # picture structure: it stays
+            newly = [s for s in nbr[r] if s != t and mix[s] == mix[t]]
+            self.absorb(r, t)
+            merged += 1
+            root = t
+            # Regions of t's mix that r touched are now connected to t: one region.
+            for s in newly:
+                if parent[s] != s:
+                    continue
+                if area[s] > area[root] or (area[s] == area[root] and s < root):
+                    self.absorb(root, s)
+                    root = s
+                else:
+                    self.absorb(s, root)
+            if area[root] < bound:
+                heapq.heappush(heap, (area[root], root))
+        return merged
 
 
 #: The widest region (mean width, cells) whose merge weighs the contrast it

@@ -43,6 +43,8 @@ changes or after :data:`MAX_SWEEPS`.  Each sweep is one sparse product.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from scipy import sparse
 
@@ -200,16 +202,36 @@ def smooth_assignment(
     level = texture_level(w, picture)
     level = np.minimum(level[w.row], level[w.col])[:, None]
     printed = distance(mixes[:, None, :], mixes[None, :, :], lightness_weight)
-    choices = np.arange(k)
-    rng = np.random.default_rng(seed)
-    for _ in range(MAX_SWEEPS):
-        nb = out[w.col]
-        pair = border_cost * (choices[None, :] != nb[:, None])
+
+    def pair_costs(nb: np.ndarray) -> np.ndarray:
+        """(borders, k): what each choice of a border's first side costs against ``nb``."""
+        pair = border_cost * (np.arange(k)[None, :] != nb[:, None])
         if structure_weight > 0:
             pair = pair + structure_weight * lost_contrast(
                 picture[:, None], printed[:, nb].T, level
             )
-        cost = unary + to_row @ (w.data[:, None] * pair)
+        return to_row @ (w.data[:, None] * pair)
+
+    return _settle(out, unary, w.col, pair_costs, seed)
+
+
+def _settle(
+    out: np.ndarray,
+    unary: np.ndarray,
+    neighbour: np.ndarray,
+    pair_costs: Callable[[np.ndarray], np.ndarray],
+    seed: int,
+) -> np.ndarray:
+    """Sweeps of half the superpixels each moving to its cheapest mix, until none moves.
+
+    ``out`` (modified) is the assignment, ``unary`` (n, k) each choice's colour cost,
+    ``neighbour`` each border's other side, ``pair_costs(nb)`` each choice's border cost
+    given the other sides' mixes ``nb``.
+    """
+    rng = np.random.default_rng(seed)
+    n = len(out)
+    for _ in range(MAX_SWEEPS):
+        cost = unary + pair_costs(out[neighbour])
         best = np.argmin(cost, axis=1)
         move = (rng.random(n) < 0.5) & (best != out)
         if not move.any():
