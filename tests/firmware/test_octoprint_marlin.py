@@ -11,6 +11,7 @@ moves filament 1 only, by 10 mm, as on a printer that never printed a painting.
 
 from __future__ import annotations
 
+import importlib.metadata
 import re
 import uuid
 from collections.abc import Iterator
@@ -36,16 +37,6 @@ from harness.marlin import (
 )
 from harness.server_helpers import slicing_outcome
 
-# On a quiet fresh clone these jobs fail (no mix command between the serial log's marks,
-# a painting that completes at once, a T1 that OctoPrint does not queue), while under load
-# in a worktree they pass, and the streamed jobs of test_marlin_stream.py, which check the
-# same restore with T0 + G1 E10, pass everywhere.  Not understood yet, so they may fail
-# without failing the suite until the cause is found.
-pytestmark = pytest.mark.xfail(
-    reason="OctoPrint + Marlin jobs fail on a quiet fresh clone; under investigation",
-    strict=False,
-)
-
 #: A tiny one-layer painting with a quick heat-up (see firmware_jobs.SMALL).
 SMALL_PROFILE = {
     "profile.placement.width_mm": 10,
@@ -54,7 +45,9 @@ SMALL_PROFILE = {
     "profile.print.bed_temp_c": 0,
     "profile.print.prime_line": False,
 }
-_SEND = re.compile(r"Send: (?:N\d+ )?([^*\r\n]+?)(?:\*\d+)?\s*$")
+_OCTOPRINT_MAJOR = int(importlib.metadata.version("OctoPrint").split(".")[0])
+# OctoPrint 1.11 logs a sent line as "Send: N12 M163 S0 P0*20", 2.0 as ">>> N12 M163 S0 P0*20".
+_SEND = re.compile(r"(?:Send: |>>> )(?:N\d+ )?([^*\r\n]+?)(?:\*\d+)?\s*$")
 _SUPPRESSED = re.compile(r"Suppressed command|Not (?:queuing|sending) T\d+")
 
 
@@ -338,6 +331,12 @@ def test_a_cancelled_painting_leaves_t0_as_marlin_boots_it(
     assert_inlet_1_only(ordinary_print_moves(server, bridge, tmp_path))
 
 
+@pytest.mark.xfail(
+    _OCTOPRINT_MAJOR >= 2,
+    reason="on OctoPrint 2.0.0rc7 a 'Not queuing T1' shows in the serial log after the "
+    "pause and the fix (1.11.8 queues every T); not fixed yet",
+    strict=False,
+)
 def test_a_virtual_tool_job_on_a_one_extruder_profile_is_paused_then_fixed(
     rig: tuple[OctoPrintServer, PtyBridge], tmp_path: Path
 ) -> None:
