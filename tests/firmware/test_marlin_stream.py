@@ -27,8 +27,11 @@ from harness.marlin import E_STEPS_PER_MM, FIRMWARE_COMPLAINTS, Marlin
 
 #: The writer's per-inlet figure and the steppers agree within this (the issue's 1 %) ...
 REL_TOLERANCE = 0.01
-#: ... or within 2 steps (an inlet a job hardly uses).
-ABS_TOLERANCE_MM = 2 / E_STEPS_PER_MM
+#: ... or within 5 steps, 0.01 mm (an inlet a job hardly uses: Marlin's mixer hands each
+#: move's steps to the steppers by an accumulator, so a small share can come out 2-3 steps
+#: off over a job, 0.0047 mm of 0.37 mm in one run; a mix that did not arrive is off by
+#: millimetres).
+ABS_TOLERANCE_MM = 5 / E_STEPS_PER_MM
 
 CASES = [
     (image, strategy, dialect)
