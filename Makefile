@@ -43,10 +43,10 @@ $(BIN)/python:
 
 # Reinstall when the packaging metadata changes.  Build isolation needs the package index for
 # setuptools; without it, fall back to the venv's own setuptools.
-$(STAMP): pyproject.toml setup.py | $(BIN)/python
+$(STAMP): pyproject.toml setup.py constraints/main.txt | $(BIN)/python
 	@scripts/ensure_venv.sh "$(PYTHON)" "$(VENV)"
-	scripts/pip_install.sh "$(VENV)" -q -e '.[test]' \
-	  || $(BIN)/python -m pip install -q --no-build-isolation -e '.[test]'
+	scripts/pip_install.sh "$(VENV)" -q -c constraints/main.txt -e '.[test]' \
+	  || $(BIN)/python -m pip install -q --no-build-isolation -c constraints/main.txt -e '.[test]'
 	@touch $@
 
 venv: $(STAMP)
