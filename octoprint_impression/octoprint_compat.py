@@ -8,11 +8,13 @@ what it offers.  The reasons for each difference are in ``docs/octoprint-2.md``.
 
 from __future__ import annotations
 
-from typing import Any
+import time
+from typing import Any, Callable
 
 __all__ = [
     "SERIAL_CONNECTOR_PATH",
     "keep_slice_analysis",
+    "keep_slice_analysis_until_it_holds",
     "print_local_file",
     "sanity_check_tools",
 ]
@@ -79,3 +81,33 @@ def keep_slice_analysis(file_manager: Any, path: str, analysis: dict[str, Any] |
         make_entry(folder_on_disk, name, {})
     file_manager.set_additional_metadata("local", path, "analysis", analysis, overwrite=True)
     return bool(file_manager.has_analysis("local", path))
+
+
+def keep_slice_analysis_until_it_holds(
+    file_manager: Any,
+    path: str,
+    analysis: dict[str, Any] | None,
+    checks: int = 20,
+    interval_s: float = 0.5,
+    sleep: Callable[[float], None] = time.sleep,
+) -> int:
+    """:func:`keep_slice_analysis`, then check ``checks`` times that the analysis stayed.
+
+    2.0's local storage lists a folder by reading its metadata, adding what a new file
+    lacks, and writing the whole folder's metadata back, without the lock its other
+    writers take.  A listing that read the folder before the analysis was stored (the
+    file list polled while the slice finished) writes the entry back without it.  The
+    listing after that finds the entry complete and writes nothing, so storing again
+    makes it hold.  Returns how many times the analysis was stored (0: OctoPrint kept
+    its own, or this OctoPrint needs no help).
+    """
+    if not callable(getattr(file_manager, "create_job", None)) or not analysis:
+        return 0
+    stored = 0
+    for _ in range(checks):
+        if not file_manager.has_analysis("local", path):
+            if not file_manager.file_exists("local", path):
+                break  # removed or moved meanwhile: nothing to keep
+            stored += int(keep_slice_analysis(file_manager, path, analysis))
+        sleep(interval_s)
+    return stored

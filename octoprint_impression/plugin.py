@@ -6,6 +6,7 @@ Keep this a thin layer: each method delegates in a line or two to
 
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 import octoprint.access
@@ -20,7 +21,7 @@ from .calibration_api import PHOTO_MAX_BYTES, CalibrationApi
 from .core.config import settings_to_dict
 from .core.errors import ConfigError
 from .delivery import DeliveryGuard
-from .octoprint_compat import keep_slice_analysis
+from .octoprint_compat import keep_slice_analysis_until_it_holds
 from .preview_jobs import PreviewJob, PreviewManager
 from .slicer import EXTENSION_TREE, SLICER_TYPE, ImpressionSlicer, slicer_properties
 from .suggestions import SuggestionManager
@@ -235,19 +236,39 @@ class ImpressionPlugin(
         self.delivery.on_event(event, payload)
 
     def _keep_slice_analysis(self, payload: Any) -> None:
-        """Give an Impression slice its analysis where OctoPrint lost it (2.0, see compat)."""
+        """Give an Impression slice its analysis where OctoPrint lost it (2.0, see compat).
+
+        The checks that it holds take seconds, so they run beside the event loop.
+        """
         if not isinstance(payload, dict) or payload.get("slicer") != "impression":
             return
         if payload.get("gcode_location") != "local" or payload.get("stl_location") != "local":
             return
         try:
             source = self._file_manager.path_on_disk("local", payload["stl"])
-            analysis = self.slicer.take_analysis(source)
-            if keep_slice_analysis(self._file_manager, payload["gcode"], analysis):
-                self._logger.info("Stored the slicer's analysis of %s", payload["gcode"])
-                self._event_bus.fire(octoprint.events.Events.UPDATED_FILES, {"type": "printables"})
-        except Exception:  # an event handler must never break OctoPrint's event loop
-            self._logger.exception("Could not store the analysis of %s", payload.get("gcode"))
+        except Exception:
+            self._logger.exception("Could not find the image of %s", payload.get("gcode"))
+            return
+        analysis = self.slicer.take_analysis(source)
+        if analysis:
+            threading.Thread(
+                target=self._store_slice_analysis,
+                args=(payload["gcode"], analysis),
+                name="impression-slice-analysis",
+                daemon=True,
+            ).start()
+
+    def _store_slice_analysis(self, gcode: str, analysis: dict[str, Any]) -> None:
+        try:
+            stored = keep_slice_analysis_until_it_holds(self._file_manager, gcode, analysis)
+        except Exception:  # a helper thread's failure is logged, never raised into OctoPrint
+            self._logger.exception("Could not store the analysis of %s", gcode)
+            return
+        if stored:
+            self._logger.info(
+                "Stored the slicer's analysis of %s (%d time%s)", gcode, stored, "s" * (stored > 1)
+            )
+            self._event_bus.fire(octoprint.events.Events.UPDATED_FILES, {"type": "printables"})
 
     def on_slicing_progress(
         self,
