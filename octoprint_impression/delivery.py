@@ -341,8 +341,8 @@ class DeliveryGuard:
 
         A copy of the current profile (bed, volume, axes, nozzle) with
         ``extruder.count`` = max(16, ``needed_extruders``) and ``sharedNozzle``: OctoPrint
-        then sends every ``T<n>`` and shows one hotend temperature.  OctoPrint reads the
-        profile for every tool change, so a paused print resumes with it.
+        then sends every ``T<n>`` and shows one hotend temperature, and a paused print
+        resumes with it.
         """
         base = self._profiles.get_current_or_default()
         profile = copy.deepcopy(base)
@@ -363,6 +363,13 @@ class DeliveryGuard:
             profile, allow_overwrite=True, make_default=True, trigger_event=True
         )
         self._profiles.select(MIXING_PROFILE_ID)
+        # OctoPrint 2.0's serial connector keeps the profile object it was given when the
+        # printer connected (1.11 asks the profile manager at every tool change), so the
+        # selected profile alone would not reach a connected printer: a resumed painting
+        # would still lose T1...  That object is the one ``base`` came from; its tools are
+        # updated in place.
+        if self._profiles.get_current_or_default() is not base:
+            base["extruder"] = copy.deepcopy(extruder)
         self._logger.info(
             "Selected printer profile %s (%d tools, shared nozzle) so that every mix is sent",
             MIXING_PROFILE_ID,

@@ -11,7 +11,6 @@ moves filament 1 only, by 10 mm, as on a printer that never printed a painting.
 
 from __future__ import annotations
 
-import importlib.metadata
 import re
 import uuid
 from collections.abc import Iterator
@@ -45,7 +44,6 @@ SMALL_PROFILE = {
     "profile.print.bed_temp_c": 0,
     "profile.print.prime_line": False,
 }
-_OCTOPRINT_MAJOR = int(importlib.metadata.version("OctoPrint").split(".")[0])
 # OctoPrint 1.11 logs a sent line as "Send: N12 M163 S0 P0*20", 2.0 as ">>> N12 M163 S0 P0*20".
 _SEND = re.compile(r"(?:Send: |>>> )(?:N\d+ )?([^*\r\n]+?)(?:\*\d+)?\s*$")
 _SUPPRESSED = re.compile(r"Suppressed command|Not (?:queuing|sending) T\d+")
@@ -331,12 +329,6 @@ def test_a_cancelled_painting_leaves_t0_as_marlin_boots_it(
     assert_inlet_1_only(ordinary_print_moves(server, bridge, tmp_path))
 
 
-@pytest.mark.xfail(
-    _OCTOPRINT_MAJOR >= 2,
-    reason="on OctoPrint 2.0.0rc7 a 'Not queuing T1' shows in the serial log after the "
-    "pause and the fix (1.11.8 queues every T); not fixed yet",
-    strict=False,
-)
 def test_a_virtual_tool_job_on_a_one_extruder_profile_is_paused_then_fixed(
     rig: tuple[OctoPrintServer, PtyBridge], tmp_path: Path
 ) -> None:
