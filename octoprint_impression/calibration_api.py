@@ -67,6 +67,9 @@ _APPLY_GROUPS = ("retraction", "switch_ahead")
 
 #: Upload limit of the photo route (``octoprint.server.http.bodysize``).
 PHOTO_MAX_BYTES = 30 * 1024 * 1024
+#: How long a calibration print waits for OctoPrint to store its print's analysis (the
+#: queue takes a second between files, and pauses while a print runs).
+ANALYSIS_WAIT_S = 10.0
 
 _STATE_FILE = "calibration.json"
 
@@ -189,7 +192,13 @@ class CalibrationApi:
         self._save_state(state)
         printing = False
         if want_print:
-            print_local_file(self._plugin._file_manager, printer, path, self._user())
+            print_local_file(
+                self._plugin._file_manager,
+                printer,
+                path,
+                self._user(),
+                analysis_wait_s=ANALYSIS_WAIT_S,
+            )
             printing = True
         return flask.jsonify(
             {

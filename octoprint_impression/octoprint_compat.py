@@ -23,13 +23,29 @@ __all__ = [
 SERIAL_CONNECTOR_PATH = ["plugins", "serial_connector"]
 
 
-def print_local_file(file_manager: Any, printer: Any, path: str, user: str | None) -> None:
+def print_local_file(
+    file_manager: Any,
+    printer: Any,
+    path: str,
+    user: str | None,
+    analysis_wait_s: float = 0.0,
+    sleep: Callable[[float], None] = time.sleep,
+) -> None:
     """Select the local-storage file ``path`` and start printing it.
 
     OctoPrint 2.0 prints a job the file manager creates from a storage path
     (``create_job`` and ``printer.set_job``); its ``select_file`` no longer takes a path
     on disk.  1.11 has neither method and selects by the path on disk.
+
+    A file just added has its analysis (the print time a job shows) stored by
+    OctoPrint's analysis queue a moment later, and that queue pauses while a print
+    runs: a job started first shows no estimate until it ends.  With
+    ``analysis_wait_s``, the print waits up to that long for the analysis.
     """
+    waited = 0.0
+    while waited < analysis_wait_s and not file_manager.has_analysis("local", path):
+        sleep(0.1)
+        waited += 0.1
     create_job = getattr(file_manager, "create_job", None)
     set_job = getattr(printer, "set_job", None)
     if callable(create_job) and callable(set_job):
