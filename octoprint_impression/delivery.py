@@ -349,10 +349,9 @@ class DeliveryGuard:
         count = max(MIXING_PROFILE_MIN_TOOLS, needed_extruders, self._extruders(profile))
         profile["id"] = MIXING_PROFILE_ID
         if base.get("id") != MIXING_PROFILE_ID:
+            # Short: OctoPrint 2.0's slicing dialog shows it in a 188 px wide list.
             profile["name"] = gettext(
-                "%(name)s, mixing hotend (%(count)d tools)",
-                name=base.get("name") or gettext("Printer"),
-                count=count,
+                "%(name)s (mixing hotend)", name=base.get("name") or gettext("Printer")
             )
         extruder = dict(profile.get("extruder") or {})
         extruder["count"] = count
