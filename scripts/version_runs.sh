@@ -75,21 +75,16 @@ add "lower bounds (Python 3.9, constraints/lower-bounds.txt): core" \
 add "lower bounds (Python 3.9, OctoPrint 1.11.0): OctoPrint start + REST slice" \
     "$(q "$lb" -m pytest "${PYTEST[@]}" "${SERVER[@]}")" 2
 if [ -n "${OCTOPRINT2_VENV:-}" ]; then
-    # What meets OctoPrint's code where 2.0 differs from 1.11 (tests/core never imports
-    # it): the plugin loading, its settings and its API on 2.0, the delivery guard and its
-    # fix, a REST slice in the root folder and its print, the calibration card's print, and
-    # in Chromium the drop -> slicing dialog -> print flow, the tab's Slice and the GCode
-    # Viewer's colours for both dialects.  The whole server and browser suites would double
-    # the run; these are the flows docs/octoprint-2.md lists.
-    OP2_TESTS=(tests/server/test_octoprint2.py tests/server/test_plugin_loads.py
-        tests/server/test_delivery_api.py
-        tests/server/test_slicing.py::test_slice_a_photograph_and_print_it
-        tests/server/test_calibration_api.py::test_make_and_print_on_the_virtual_printer
-        tests/browser/test_impression_ui.py::test_dropped_image_opens_slicing_dialog_with_impression_slices_and_prints
-        tests/browser/test_impression_ui.py::test_slice_and_print_from_preview_tab_prints_on_the_virtual_printer
-        tests/browser/test_octoprint_flow_ui.py::test_gcode_viewer_draws_a_default_inplace_job_in_as_many_colours_as_mixes
-        tests/browser/test_octoprint_flow_ui.py::test_gcode_viewer_draws_a_vtools_job_in_its_mix_colours_and_the_state_panel_lists_inlets)
-    add "OctoPrint 2.0 (constraints/octoprint-2.0.txt): server + browser flows" \
+    # The server and browser suites on 2.0: every test that meets OctoPrint's code (the
+    # plugin loading, its settings and their migration, the API, slicing, the delivery
+    # guard, the calibration prints, the cancel restore, and every flow in Chromium).  Left
+    # out: the three server files that never import OctoPrint (the worker protocol, the
+    # preview cache, the job settings), which the main run covers.
+    OP2_TESTS=(tests/server tests/browser
+        --ignore=tests/server/test_worker.py
+        --ignore=tests/server/test_preview_cache.py
+        --ignore=tests/server/test_job_settings.py)
+    add "OctoPrint 2.0 (constraints/octoprint-2.0.txt): server + browser suites" \
         "$(q "$OCTOPRINT2_VENV/bin/python" -m pytest -q -p no:cacheprovider --timeout=600 \
             -m "not serial" "${extra[@]}" "${OP2_TESTS[@]}")" 4
 fi
