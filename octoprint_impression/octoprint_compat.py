@@ -9,7 +9,7 @@ what it offers.  The reasons for each difference are in ``docs/octoprint-2.md``.
 from __future__ import annotations
 
 import time
-from typing import Any, Callable
+from typing import Any
 
 __all__ = [
     "SERIAL_CONNECTOR_PATH",
@@ -29,7 +29,6 @@ def print_local_file(
     path: str,
     user: str | None,
     analysis_wait_s: float = 0.0,
-    sleep: Callable[[float], None] = time.sleep,
 ) -> None:
     """Select the local-storage file ``path`` and start printing it.
 
@@ -44,7 +43,7 @@ def print_local_file(
     """
     waited = 0.0
     while waited < analysis_wait_s and not file_manager.has_analysis("local", path):
-        sleep(0.1)
+        time.sleep(0.1)
         waited += 0.1
     create_job = getattr(file_manager, "create_job", None)
     set_job = getattr(printer, "set_job", None)
@@ -105,7 +104,6 @@ def keep_slice_analysis_until_it_holds(
     analysis: dict[str, Any] | None,
     checks: int = 20,
     interval_s: float = 0.5,
-    sleep: Callable[[float], None] = time.sleep,
 ) -> int:
     """:func:`keep_slice_analysis`, then check ``checks`` times that the analysis stayed.
 
@@ -125,5 +123,5 @@ def keep_slice_analysis_until_it_holds(
             if not file_manager.file_exists("local", path):
                 break  # removed or moved meanwhile: nothing to keep
             stored += int(keep_slice_analysis(file_manager, path, analysis))
-        sleep(interval_s)
+        time.sleep(interval_s)
     return stored
