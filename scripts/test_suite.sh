@@ -91,7 +91,11 @@ if [ "$second" != 0 ] && [ "$second" != 5 ]; then
     exit "$second"
 fi
 start_beside "the firmware tests" "${BESIDE_FIRMWARE:-}"
-run_part "part 3 of 3 (firmware tests)" "$(with_user "firmware")" "${args[@]}"
+# The firmware tests are tests/firmware (its conftest marks them): with no arguments of the
+# user's, part 3 collects that folder alone, not the whole suite again (13 s).
+firmware_args=("${args[@]}")
+if [ "${#args[@]}" = 0 ]; then firmware_args=(tests/firmware); fi
+run_part "part 3 of 3 (firmware tests)" "$(with_user "firmware")" "${firmware_args[@]}"
 third=$rc
 wait_beside "the firmware tests"
 if [ "$beside_rc" != 0 ]; then
