@@ -92,7 +92,7 @@ if [ "$second" != 0 ] && [ "$second" != 5 ]; then
 fi
 start_beside "the firmware tests" "${BESIDE_FIRMWARE:-}"
 # The firmware tests are tests/firmware (its conftest marks them): with no arguments of the
-# user's, part 3 collects that folder alone, not the whole suite again (13 s).
+# user's, part 3 collects that folder alone, not the whole suite again (6 s, was 11).
 firmware_args=("${args[@]}")
 if [ "${#args[@]}" = 0 ]; then firmware_args=(tests/firmware); fi
 run_part "part 3 of 3 (firmware tests)" "$(with_user "firmware")" "${firmware_args[@]}"
