@@ -48,10 +48,11 @@ class ImpressionPlugin(
     octoprint.plugin.BlueprintPlugin,
 ):
     def initialize(self) -> None:
-        self.slicer = ImpressionSlicer(self.stored_settings, self._logger)
         # One warm worker process for the interactive jobs (previews, swatches,
-        # calibration): OctoPrint's own process never loads the numeric stack.
+        # calibration) and for a slice that finds it free: OctoPrint's own process never
+        # loads the numeric stack.
         self.warm_worker = WarmWorker(self._release_after_s())
+        self.slicer = ImpressionSlicer(self.stored_settings, self._logger, warm=self.warm_worker)
         self.previews = PreviewManager(
             self._preview_done, self._logger, warm=self.warm_worker, on_part=self._preview_part
         )

@@ -34,7 +34,7 @@ from octoprint.util import atomic_write
 from . import settings as plugin_settings
 from .core.config import apply_overrides, settings_from_dict, settings_to_dict
 from .core.errors import ConfigError
-from .worker import WorkerCancelled, WorkerError, WorkerJob
+from .worker import WarmWorker, WorkerCancelled, WorkerError, WorkerJob
 
 __all__ = ["DEFAULT_PROFILE", "PROFILE_KEYS", "SLICER_TYPE", "ImpressionSlicer"]
 
@@ -163,11 +163,17 @@ class ImpressionSlicer:
         Returns the plugin's stored settings tree.
     logger
         The plugin logger.
+    warm
+        The plugin's warm worker: a slice runs in it when it is free (after a preview the
+        numeric stack is loaded already), else in a child of its own.
     """
 
-    def __init__(self, get_stored_settings: Any, logger: logging.Logger) -> None:
+    def __init__(
+        self, get_stored_settings: Any, logger: logging.Logger, warm: WarmWorker | None = None
+    ) -> None:
         self._get_stored = get_stored_settings
         self._logger = logger
+        self._warm = warm
         self._lock = threading.Lock()
         self._jobs: dict[str, WorkerJob] = {}
         self._cancelled: set[str] = set()
@@ -325,6 +331,8 @@ class ImpressionSlicer:
                 "output": machinecode_path,
             },
             on_progress=report,
+            warm=self._warm,
+            wait_for_warm=False,
         )
         with self._lock:
             self._jobs[machinecode_path] = job

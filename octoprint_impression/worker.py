@@ -154,6 +154,7 @@ class WarmWorker:
         self._stderr: _StderrTail | None = None
         self._idle_timer: threading.Timer | None = None
         self._serving_long = False  # the job holding the child is a long one
+        self._serving_without_waiters = False  # ... and one nobody waits behind (a slice)
 
     @property
     def release_after_s(self) -> float:
@@ -182,19 +183,24 @@ class WarmWorker:
         self._idle_timer.daemon = True
         self._idle_timer.start()
 
-    def acquire(self, quick: bool = False) -> tuple[subprocess.Popen[bytes], _StderrTail] | None:
-        """The child for one job (started if needed).
+    def acquire(
+        self, quick: bool = False, wait: bool = True
+    ) -> tuple[subprocess.Popen[bytes], _StderrTail] | None:
+        """The child for one job (started if needed), or None: the job starts one of its own.
 
         A long job (a preview) waits for the child however long the job before it takes.
         A ``quick`` one (the settings swatches, calibration) waits behind other quick ones,
         which take a fraction of a second each once the child is warm, but gets None while
         the child serves a long job: it is better off starting a child of its own than
-        waiting a minute for a preview.
+        waiting a minute for a preview.  With ``wait`` False (a slice) the job takes the
+        child only if it is free now, and no job waits behind it: a slice can run for
+        minutes, and several can run at once, each in a child of its own.
         """
         while not self._lock.acquire(timeout=0.05):
-            if quick and self._serving_long:
+            if not wait or self._serving_without_waiters or (quick and self._serving_long):
                 return None
         self._serving_long = not quick
+        self._serving_without_waiters = not wait
         if self._idle_timer is not None:
             self._idle_timer.cancel()
             self._idle_timer = None
@@ -206,6 +212,7 @@ class WarmWorker:
 
     def release(self, healthy: bool) -> None:
         self._serving_long = False
+        self._serving_without_waiters = False
         try:
             if not healthy and self._proc is not None:
                 _kill(self._proc)
@@ -299,6 +306,9 @@ class WorkerJob:
         A short job (the settings swatches, calibration): it runs in a child of its
         own rather than wait for the warm child while that serves a long job (see
         :meth:`WarmWorker.acquire`).
+    wait_for_warm
+        False (a slice): run in the warm child only if it is free now, else in a child
+        of its own, and let no other job wait behind this one.
     """
 
     def __init__(
@@ -309,6 +319,7 @@ class WorkerJob:
         warm: WarmWorker | None = None,
         quick: bool = False,
         on_part: Callable[[str, dict[str, Any]], None] | None = None,
+        wait_for_warm: bool = True,
     ) -> None:
         self.kind = kind
         self.request = dict(request)
@@ -317,6 +328,7 @@ class WorkerJob:
         self.parts: dict[str, dict[str, Any]] = {}
         self.warm = warm
         self.quick = quick
+        self.wait_for_warm = wait_for_warm
         self._in_warm = False  # this run's child is the warm worker's
         self.workdir: str | None = None
         self._proc: subprocess.Popen[bytes] | None = None
@@ -419,7 +431,7 @@ class WorkerJob:
         request = dict(self.request, kind=self.kind, workdir=self.workdir)
         warm_child = None
         if self.warm is not None:
-            warm_child = self.warm.acquire(quick=self.quick)
+            warm_child = self.warm.acquire(quick=self.quick, wait=self.wait_for_warm)
         self._in_warm = warm_child is not None
         request["keep_alive"] = self._in_warm
         if warm_child is not None:

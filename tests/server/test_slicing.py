@@ -176,8 +176,9 @@ def test_cancel_during_slicing_leaves_nothing_behind(
     big = photograph(tmp_path / "big.png", size=(1200, 1200))
     server.upload(big, name="cancel/big.png")
     dirs_before = job_dirs(server)
-    # The preview worker of earlier tests idles on purpose (warm for the next preview);
-    # only the slicing worker started here has to go.
+    # The warm worker of earlier tests idles on purpose (warm for the next preview), and
+    # the slice may run in it: then it answers the cancel and stays, idle.  A slicing
+    # worker started here has to go.
     workers_before = {w.pid for w in worker_processes(server)}
 
     def new_workers() -> list:
@@ -188,7 +189,7 @@ def test_cancel_during_slicing_leaves_nothing_behind(
     # Wait until the worker runs and OctoPrint has heard of progress.
     running = server.wait_for(
         lambda: (
-            new_workers()
+            worker_processes(server)
             and (s := slicing_state(server, "cancel/big.gcode"))
             and s["status"] == "started"
             and s["progress"] > 0
@@ -197,7 +198,7 @@ def test_cancel_during_slicing_leaves_nothing_behind(
         interval=0.1,
     )
     assert running, (slicing_state(server, "cancel/big.gcode"), server.log_tail(20))
-    workers = new_workers()
+    workers = worker_processes(server)
     assert all(w.nice() >= 10 for w in workers), [w.nice() for w in workers]
     started = time.monotonic()
     r = server.api(

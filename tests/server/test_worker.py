@@ -205,6 +205,72 @@ def test_a_quick_job_waits_behind_quick_ones_but_not_behind_a_preview(tmp_path: 
     assert not _children()
 
 
+def test_a_slice_takes_the_idle_warm_child_and_nobody_waits_behind_it(
+    photo_png: Path, tmp_path: Path
+) -> None:
+    big = photograph(tmp_path / "big.png", size=(1000, 1000))
+    warm = WarmWorker(release_after_s=30)
+    try:
+        preview = {"image": str(photo_png), "settings": _settings(width_mm=15)}
+        WorkerJob("preview", preview, warm=warm).run()  # the tab's preview warmed the child
+        pid = warm.pid
+        out = tmp_path / "first.gcode"
+        request = {"image": str(photo_png), "settings": _settings(width_mm=15), "output": str(out)}
+        result = WorkerJob("slice", request, warm=warm, wait_for_warm=False).run()
+        # The slice ran in the warm child (no second start-up) and left it warm.
+        assert warm.pid == pid and result["analysis"]["estimatedPrintTime"] > 0
+        assert out.read_text().rstrip().splitlines()[-1].startswith(";mix switches:")
+
+        long_slice = WorkerJob(
+            "slice",
+            {
+                "image": str(big),
+                "settings": _settings(width_mm=180),
+                "output": str(tmp_path / "long.gcode"),
+            },
+            warm=warm,
+            wait_for_warm=False,
+        )
+        outcome: list[BaseException] = []
+
+        def run_slice() -> None:
+            try:
+                long_slice.run()
+            except BaseException as exc:  # WorkerCancelled below
+                outcome.append(exc)
+
+        thread = threading.Thread(target=run_slice, daemon=True)
+        thread.start()
+        _wait_until(lambda: long_slice.pid == pid, 30)  # the long slice holds the warm child
+        # A preview and a second slice do not wait for it: each gets a child of its own.
+        for kind, req in (("preview", preview), ("slice", request)):
+            # Each progress report: (the child this job runs in, the long slice's child).
+            seen: list[tuple[int | None, int | None]] = []
+            holder: list[WorkerJob] = []
+            job = WorkerJob(
+                kind,
+                req,
+                on_progress=lambda _f, h=holder, s=seen: s.append((h[0].pid, long_slice.pid)),
+                warm=warm,
+                wait_for_warm=kind != "slice",
+            )
+            holder.append(job)
+            assert job.run()
+            ran_in = {child for child, _long in seen}
+            assert ran_in and None not in ran_in and pid not in ran_in, kind
+            assert seen[0][1] == pid, kind  # it started while the long slice held the child
+        long_slice.cancel()
+        thread.join(60)
+        assert not thread.is_alive()
+        if outcome:  # cancelled in time (else it had finished: a fast machine)
+            assert isinstance(outcome[0], WorkerCancelled)
+            assert not (tmp_path / "long.gcode").exists()
+        assert warm.pid == pid  # a cancelled slice leaves the warm child idle, not killed
+    finally:
+        warm.close()
+    assert not _children() and not _my_job_dirs()
+
+
 def test_keep_warm_loads_a_child_and_holds_it_past_its_release() -> None:
     warm = WarmWorker(release_after_s=5)
     try:
