@@ -155,9 +155,17 @@ def progress_printer(label: str) -> Callable[[float], None] | None:
     return show
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from . import commands  # noqa: F401  (registers the sub-commands)
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The command line's parser.
 
+    With ``argv`` naming a sub-command first, only that one is loaded: some load the
+    numeric stack when imported, which takes seconds, and the command named should
+    not wait for the others.  Otherwise (``--help``, no or an unknown command) all are.
+    """
+    from . import commands
+
+    named = argv[0] if argv else None
+    commands.load([named] if named in commands.NAMES else commands.NAMES)
     parser = _Parser(
         prog="python -m octoprint_impression",
         description="Turn an image into G-code for a mixing (diamond) hotend.",
@@ -172,7 +180,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the process exit code."""
-    parser = build_parser()
+    if argv is None:
+        argv = sys.argv[1:]
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     _add, run, _help = COMMANDS[args.command]
     try:

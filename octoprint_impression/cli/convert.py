@@ -19,9 +19,7 @@ import json
 import os
 import sys
 
-from ..core.colorplan.planner import plan_to_png
 from ..core.fileio import atomic_output
-from ..core.pipeline import convert
 from ..core.progress import Progress
 from . import (
     UsageError,
@@ -106,6 +104,11 @@ def run(args: argparse.Namespace) -> int:
         args.overrides,
         **{"placement.width_mm": args.width_mm, "placement.height_mm": args.height_mm},
     )
+    # The numeric stack loads here, once the input is checked: it takes seconds (tens on
+    # a Raspberry Pi), and a usage error should not wait for it.
+    from ..core.colorplan.planner import plan_to_png
+    from ..core.pipeline import convert
+
     show = progress_printer("convert")
     try:
         result = convert(

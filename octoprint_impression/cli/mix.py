@@ -31,14 +31,10 @@ import argparse
 import json
 import math
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
-from ..core import color, mixing
 from ..core.config import HEX_COLOR_RE, PaletteParams
 from ..core.fileio import atomic_output
-from ..core.palette import colour_model
 from . import (
     UsageError,
     add_settings_arguments,
@@ -48,6 +44,9 @@ from . import (
     count,
     load_settings,
 )
+
+if TYPE_CHECKING:
+    import numpy as np
 
 #: A recipe: the filaments' hexes and their ratios.
 Recipe = tuple[tuple[str, ...], tuple[float, ...]]
@@ -182,6 +181,13 @@ def predict_recipes(recipes: list[Recipe], palette: PaletteParams | None = None)
     colour model; every other recipe (and every recipe without a palette)
     by the prior.
     """
+    # The numeric stack loads here, once the input is checked: it takes seconds (tens on
+    # a Raspberry Pi), and a usage error or --help should not wait for it.
+    import numpy as np
+
+    from ..core import mixing
+    from ..core.palette import colour_model
+
     out = np.zeros((len(recipes), 3))
     groups: dict[tuple[str, ...], list[int]] = {}
     inlets = tuple(i.color.lower() for i in palette.inlets) if palette else ()
@@ -203,6 +209,8 @@ def predict_recipes(recipes: list[Recipe], palette: PaletteParams | None = None)
 
 
 def _with_prediction(obj: dict[str, Any], lab: np.ndarray) -> dict[str, Any]:
+    from ..core import color
+
     return {
         **obj,
         "predicted": {k: round(float(v), 2) for k, v in zip("Lab", lab)},
@@ -228,6 +236,8 @@ def _one(args: argparse.Namespace) -> int:
         raise UsageError("the ratios are all zero")
     palette = load_settings(args.settings, args.overrides).palette if args.settings else None
     lab = predict_recipes([(hexes, tuple(ratios))], palette)[0]
+    from ..core import color
+
     total = sum(ratios)
     parts = " + ".join(f"{100 * r / total:.0f} % {h}" for h, r in zip(hexes, ratios) if r)
     sys.stdout.write(

@@ -15,7 +15,6 @@ import json
 import os
 import sys
 
-from ..core.colorplan.planner import make_color_plan, plan_to_png
 from ..core.fileio import atomic_output
 from ..core.progress import Progress
 from . import (
@@ -49,6 +48,10 @@ def run(args: argparse.Namespace) -> int:
         args.overrides,
         **{"placement.width_mm": args.width_mm, "placement.height_mm": args.height_mm},
     )
+    # The numeric stack loads here, once the input is checked: it takes seconds (tens on
+    # a Raspberry Pi), and a usage error should not wait for it.
+    from ..core.colorplan.planner import make_color_plan, plan_to_png
+
     show = progress_printer("plan")
     plan = make_color_plan(args.image, settings, Progress(show) if show else Progress())
     png = plan_to_png(plan) if args.preview else None

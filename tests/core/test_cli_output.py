@@ -111,3 +111,34 @@ def test_one_mix_prediction_is_counted_in_the_singular(tmp_path: Path) -> None:
     proc = _cli("mix", "predict", str(src), "-o", str(out))
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout == f"1 prediction written to {out}\n"
+
+
+# What each command's usage error leaves unloaded: the numeric stack takes seconds to load
+# (tens on a Raspberry Pi), and a typo should be answered at once.
+_NUMERIC = ("numpy", "scipy", "colour", "cv2", "skimage")
+_USAGE_ERRORS = [
+    (["mix", "predict", "--inlet", "#123456"], "1 --inlet but 0 --ratio"),
+    (["mix", "predict", "--inlet", "#12345", "--ratio", "1"], "not a hex colour"),
+    (["convert", "missing.png", "-o", "out.gcode"], "no such file"),
+    (["plan", "missing.png"], "no such file"),
+    (["suggest", "missing.png", "--spools", "spools.json"], "no such file"),
+]
+
+
+@pytest.mark.parametrize(("args", "message"), _USAGE_ERRORS)
+def test_a_usage_error_is_answered_before_the_numeric_stack_loads(
+    tmp_path: Path, args: list[str], message: str
+) -> None:
+    probe = (
+        "import sys\n"
+        "from octoprint_impression.cli import main\n"
+        f"code = main({args!r})\n"
+        f"print(code, [m for m in {_NUMERIC!r} if m in sys.modules])\n"
+    )
+    run = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, timeout=60, cwd=tmp_path
+    )
+    assert run.stdout.strip() == "2 []", (run.stdout, run.stderr)
+    assert run.stderr.count("\n") == 1 and run.stderr.startswith("error: ")
+    assert message in run.stderr
+    assert list(tmp_path.iterdir()) == []
