@@ -47,6 +47,21 @@ def _children() -> list[psutil.Process]:
     ]
 
 
+def _in_background(job: WorkerJob) -> tuple[threading.Thread, list[BaseException]]:
+    """Run ``job`` in a thread; the thread and the list its exception (if any) goes to."""
+    outcome: list[BaseException] = []
+
+    def run() -> None:
+        try:
+            job.run()
+        except BaseException as exc:  # WorkerCancelled, as the tests expect
+            outcome.append(exc)
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    return thread, outcome
+
+
 def test_preview_job_returns_the_api_result(photo_png: Path) -> None:
     seen: list[float] = []
     result = WorkerJob(
@@ -182,16 +197,7 @@ def test_a_quick_job_waits_behind_quick_ones_but_not_behind_a_preview(tmp_path: 
         preview = WorkerJob(
             "preview", {"image": str(big), "settings": _settings(width_mm=180)}, warm=warm
         )
-        outcome: list[BaseException] = []
-
-        def run_preview() -> None:
-            try:
-                preview.run()
-            except BaseException as exc:  # WorkerCancelled below
-                outcome.append(exc)
-
-        thread = threading.Thread(target=run_preview, daemon=True)
-        thread.start()
+        thread, outcome = _in_background(preview)
         _wait_until(lambda: preview.pid == pid, 30)  # the preview holds the warm child
         quick = WorkerJob("colors", {"palette": palette}, warm=warm, quick=True)
         assert quick.run()["mixes"]
@@ -231,17 +237,9 @@ def test_a_slice_takes_the_idle_warm_child_and_nobody_waits_behind_it(
             warm=warm,
             wait_for_warm=False,
         )
-        outcome: list[BaseException] = []
-
-        def run_slice() -> None:
-            try:
-                long_slice.run()
-            except BaseException as exc:  # WorkerCancelled below
-                outcome.append(exc)
-
-        thread = threading.Thread(target=run_slice, daemon=True)
-        thread.start()
-        _wait_until(lambda: long_slice.pid == pid, 30)  # the long slice holds the warm child
+        thread, outcome = _in_background(long_slice)
+        _wait_until(lambda: long_slice.pid == pid or outcome, 30)
+        assert not outcome and long_slice.pid == pid, outcome  # it holds the warm child
         # A preview and a second slice do not wait for it: each gets a child of its own.
         for kind, req in (("preview", preview), ("slice", request)):
             # Each progress report: (the child this job runs in, the long slice's child).
