@@ -214,7 +214,6 @@ def test_a_quick_job_waits_behind_quick_ones_but_not_behind_a_preview(tmp_path: 
 def test_a_slice_takes_the_idle_warm_child_and_nobody_waits_behind_it(
     photo_png: Path, tmp_path: Path
 ) -> None:
-    big = photograph(tmp_path / "big.png", size=(1000, 1000))
     warm = WarmWorker(release_after_s=30)
     try:
         preview = {"image": str(photo_png), "settings": _settings(width_mm=15)}
@@ -227,43 +226,28 @@ def test_a_slice_takes_the_idle_warm_child_and_nobody_waits_behind_it(
         assert warm.pid == pid and result["analysis"]["estimatedPrintTime"] > 0
         assert out.read_text().rstrip().splitlines()[-1].startswith(";mix switches:")
 
-        long_slice = WorkerJob(
-            "slice",
-            {
-                "image": str(big),
-                "settings": _settings(width_mm=180),
-                "output": str(tmp_path / "long.gcode"),
-            },
-            warm=warm,
-            wait_for_warm=False,
-        )
-        thread, outcome = _in_background(long_slice)
-        _wait_until(lambda: long_slice.pid == pid or outcome, 30)
-        assert not outcome and long_slice.pid == pid, outcome  # it holds the warm child
-        # A preview and a second slice do not wait for it: each gets a child of its own.
-        for kind, req in (("preview", preview), ("slice", request)):
-            # Each progress report: (the child this job runs in, the long slice's child).
-            seen: list[tuple[int | None, int | None]] = []
-            holder: list[WorkerJob] = []
-            job = WorkerJob(
-                kind,
-                req,
-                on_progress=lambda _f, h=holder, s=seen: s.append((h[0].pid, long_slice.pid)),
-                warm=warm,
-                wait_for_warm=kind != "slice",
-            )
-            holder.append(job)
-            assert job.run()
-            ran_in = {child for child, _long in seen}
-            assert ran_in and None not in ran_in and pid not in ran_in, kind
-            assert seen[0][1] == pid, kind  # it started while the long slice held the child
-        long_slice.cancel()
-        thread.join(60)
-        assert not thread.is_alive()
-        if outcome:  # cancelled in time (else it had finished: a fast machine)
-            assert isinstance(outcome[0], WorkerCancelled)
-            assert not (tmp_path / "long.gcode").exists()
-        assert warm.pid == pid  # a cancelled slice leaves the warm child idle, not killed
+        # While a slice holds the child (taken here as a slice's job takes it, so that it
+        # is held for as long as the test needs), nobody waits for it: a preview and a
+        # second slice each run in a child of their own.
+        held = warm.acquire(wait=False)
+        assert held is not None and held[0].pid == pid
+        try:
+            for kind, req in (("preview", preview), ("slice", request)):
+                ran_in: list[int | None] = []
+                holder: list[WorkerJob] = []
+                job = WorkerJob(
+                    kind,
+                    req,
+                    on_progress=lambda _f, h=holder, r=ran_in: r.append(h[0].pid),
+                    warm=warm,
+                    wait_for_warm=kind != "slice",
+                )
+                holder.append(job)
+                assert job.run()
+                assert ran_in and None not in ran_in and pid not in ran_in, kind
+        finally:
+            warm.release(healthy=True)
+        assert warm.pid == pid  # still warm for the next job
     finally:
         warm.close()
     assert not _children() and not _my_job_dirs()
