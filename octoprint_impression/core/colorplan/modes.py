@@ -294,7 +294,8 @@ def intent_targets(
     pmap = fit_perceptual(sp.mean_lab, sp.sizes, candidates_lab)
     # The tones are compressed globally; a stroke keeps its contrast to its surround.
     gamut_l = (float(candidates_lab[:, 0].min()), float(candidates_lab[:, 0].max()))
-    return keep_local_contrast(sp.labels, sp.mean_lab, pmap(sp.mean_lab), gamut_l), pmap
+    targets = keep_local_contrast(sp.labels, sp.mean_lab, pmap(sp.mean_lab), gamut_l, sp.borders)
+    return targets, pmap
 
 
 def assign_superpixels(

@@ -53,6 +53,7 @@ from ..image.cleanup import (
     RenderError,
     fold_small_mixes,
     merge_small_regions,
+    mixes_present,
     remove_strands,
 )
 from ..image.color_order import color_order
@@ -180,7 +181,7 @@ def _merge_error(
     passes (1.3 s against 0.2 s for SLIC on motorcycle_left at 100 mm).
     """
     err = distance(targets[:, None, :], mix_lab[None, :, :], PERCEPTUAL_LIGHTNESS_WEIGHT)
-    w = border_matrix(sp.labels, sp.count).tocoo()
+    w = sp.borders.tocoo()
     picture = distance(targets[w.row], targets[w.col], PERCEPTUAL_LIGHTNESS_WEIGHT)
     # The contrast a merge takes from the picture is weighed as the smoothing
     # weighs it, so a stroke the smoothing kept is not merged away after it.
@@ -331,6 +332,7 @@ def _smooth(
         lightness_weight=PERCEPTUAL_LIGHTNESS_WEIGHT,
         structure_weight=rendering_intent(opts.intent).structure_weight,
         seed=opts.seed,
+        borders=sp.borders,
     )
     return chosen[smoothed], int((smoothed != current).sum())
 
@@ -385,7 +387,7 @@ def _cleanup(
         math.ceil(MIN_STROKE_LENGTH_MM / spec.cell_pitch_mm - 1e-9) if min_cells > 1 else 0
     )
     # Cleanup numbers the mixes in use 0..m-1: the columns of the error table.
-    in_use = np.unique(cells[cells >= 0])
+    in_use = mixes_present(cells)
     cells = np.where(cells >= 0, np.searchsorted(in_use, cells), NO_PAINT)
     rule: dict[str, Any] = {}
     # Not in "distinct": its mixes are not the nearest ones on purpose, so a
@@ -438,7 +440,7 @@ def _in_print_order(
     cells, mixes, mixes_lab, order
         Mix index per cell (int16), the mixes in use, their CIELAB and order.
     """
-    used = np.unique(cells[cells >= 0])
+    used = mixes_present(cells)
     remap = np.full(len(candidates), NO_PAINT, np.int64)
     remap[used] = np.arange(used.size)
     cells = np.where(cells >= 0, remap[np.maximum(cells, 0)], NO_PAINT).astype(np.int16)

@@ -50,6 +50,7 @@ __all__ = [
     "RenderError",
     "fold_small_mixes",
     "merge_small_regions",
+    "mixes_present",
     "remove_strands",
     "thin_cells",
 ]
@@ -420,6 +421,16 @@ class _Structure:
         return float(self.weight * (length * (after - before)).sum())
 
 
+def mixes_present(cells: np.ndarray) -> np.ndarray:
+    """The mixes painted in ``cells`` (:data:`NO_PAINT` and other negatives: none), ascending.
+
+    What ``np.unique(cells[cells >= 0])`` gives, by counting: mix indices are
+    small, and a count is twenty times faster than a unique over a grid.
+    """
+    flat = cells.ravel()
+    return np.flatnonzero(np.bincount(flat[flat >= 0], minlength=1))
+
+
 def thin_cells(cells: np.ndarray) -> np.ndarray:
     """Painted cells that lie in no 2×2 block of their own mix."""
     c = cells
@@ -447,24 +458,23 @@ def remove_strands(cells: np.ndarray, passes: int = 3) -> tuple[np.ndarray, np.n
         thin = thin_cells(out)
         if not thin.any():
             break
-        solid = (out >= 0) & ~thin
-        present = np.unique(out[solid])
+        solid = np.where(thin, NO_PAINT, out)
+        present = mixes_present(solid)
         if present.size == 0:
             break
-        counts = np.zeros((present.size, *out.shape), np.int8)
-        for j, m in enumerate(present.tolist()):
-            src = solid & (out == m)
-            cnt = counts[j]
-            cnt[1:, :] += src[:-1, :]
-            cnt[:-1, :] += src[1:, :]
-            cnt[:, 1:] += src[:, :-1]
-            cnt[:, :-1] += src[:, 1:]
-        best = np.argmax(counts, axis=0)
-        has = np.take_along_axis(counts, best[None], axis=0)[0] > 0
-        change = thin & has
-        if not change.any():
+        # Only the thin cells change: count their solid 4-neighbours per mix
+        # there (a grid-sized count per mix cost more than the rest of the step).
+        rr, cc = np.nonzero(thin)
+        pad = np.pad(solid, 1, constant_values=NO_PAINT)
+        around = np.stack(
+            [pad[rr, cc + 1], pad[rr + 2, cc + 1], pad[rr + 1, cc], pad[rr + 1, cc + 2]], axis=1
+        )
+        counts = (around[:, None, :] == present[None, :, None]).sum(axis=2)
+        best = np.argmax(counts, axis=1)  # ties: the lowest mix index
+        has = counts[np.arange(best.size), best] > 0
+        if not has.any():
             break
-        out[change] = present[best[change]]
+        out[rr[has], cc[has]] = present[best[has]]
     excluded = thin_cells(out)
     out[excluded] = NO_PAINT
     return out, excluded

@@ -32,23 +32,45 @@ _ITERATIONS = 4
 
 
 def _group_means(values: np.ndarray, group: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Per-group mean of ``values`` (m, 3) and group sizes, for groups 0..n-1."""
+    """Per-group mean of ``values`` (3, m), channel-major, and group sizes, for groups 0..n-1.
+
+    The means are ``(3, n)``: each channel contiguous, as :func:`_sq_dist` gathers them.
+    """
     counts = np.bincount(group, minlength=n).astype(np.float64)
-    sums = np.stack([np.bincount(group, values[:, c], minlength=n) for c in range(3)], axis=1)
-    return sums / np.maximum(counts, 1.0)[:, None], counts
+    sums = np.stack([np.bincount(group, values[c], minlength=n) for c in range(3)])
+    return sums / np.maximum(counts, 1.0)[None, :], counts
 
 
 def _sq_dist(values: np.ndarray, means: np.ndarray, group: np.ndarray) -> np.ndarray:
-    """Squared distance of each row of ``values`` (m, 3) to its group's mean.
+    """Squared distance of each cell of ``values`` (3, m) to its group's mean (``means`` (3, n)).
 
     Channel by channel, summed in the same order as ``.sum(axis=1)`` (the
     same bits): a million cells' (m, 3) temporaries were the peak memory of
-    a large painting's plan.
+    a large painting's plan.  Channel-major, so each gather reads one
+    contiguous row of means (three times faster than columns of an (n, 3) array).
     """
-    out = (values[:, 0] - means[group, 0]) ** 2
+    out = values[0] - means[0].take(group)
+    out *= out
     for c in (1, 2):
-        out += (values[:, c] - means[group, c]) ** 2
+        d = values[c] - means[c].take(group)
+        d *= d
+        out += d
     return out
+
+
+def _farthest(d: np.ndarray, group: np.ndarray, n: int) -> np.ndarray:
+    """Per group 0..n-1, the first cell (lowest index) at its group's largest ``d``.
+
+    What ``np.lexsort((-d, group))`` gives as each group's first element, without
+    the sort: a group's maximum, then its first cell that reaches it (the
+    sort took 40 % of the split).
+    """
+    top = np.full(n, -np.inf)
+    np.maximum.at(top, group, d)
+    at_top = np.flatnonzero(d == top[group])
+    first = np.full(n, group.size, np.int64)
+    np.minimum.at(first, group[at_top], at_top)
+    return first[first < group.size]
 
 
 def split_across_edges(
@@ -97,15 +119,13 @@ def split_across_edges(
     idx = labels[painted].astype(np.int64)
     n = int(idx.max()) + 1
     w = np.array([LIGHTNESS_WEIGHT, 1.0, 1.0])
-    pix = lab[painted].astype(np.float64) * w
+    # Channel-major (3, cells): every pass below reads one channel at a time.
+    pix = np.ascontiguousarray((lab[painted].astype(np.float64) * w).T)
     mean_a, _ = _group_means(pix, idx, n)
     # Seed the second half with each superpixel's cell farthest from its mean.
-    d0 = _sq_dist(pix, mean_a, idx)
-    order = np.lexsort((-d0, idx))
-    first = order[np.r_[0, np.flatnonzero(np.diff(idx[order])) + 1]]
+    first = _farthest(_sq_dist(pix, mean_a, idx), idx, n)
     mean_b = np.zeros_like(mean_a)
-    mean_b[idx[first]] = pix[first]
-    del d0, order  # a million cells' worth each, not needed below (peak memory)
+    mean_b[:, idx[first]] = pix[:, first]
     side = np.zeros(idx.size, bool)
     for _ in range(_ITERATIONS):
         da = _sq_dist(pix, mean_a, idx)
@@ -113,10 +133,10 @@ def split_across_edges(
         side = db < da
         both = idx * 2 + side
         means, counts = _group_means(pix, both, 2 * n)
-        mean_a = np.where(counts[0::2, None] > 0, means[0::2], mean_a)
-        mean_b = np.where(counts[1::2, None] > 0, means[1::2], mean_b)
+        mean_a = np.where(counts[None, 0::2] > 0, means[:, 0::2], mean_a)
+        mean_b = np.where(counts[None, 1::2] > 0, means[:, 1::2], mean_b)
     counts = np.bincount(idx * 2 + side, minlength=2 * n)
-    contrast = np.sqrt(((mean_a - mean_b) ** 2).sum(axis=1))
+    contrast = np.sqrt(((mean_a - mean_b) ** 2).sum(axis=0))
     accept = (contrast >= min_contrast) & (counts[0::2] >= min_cells) & (counts[1::2] >= min_cells)
     side &= accept[idx]
     raw = np.full(labels.shape, -1, np.int64)

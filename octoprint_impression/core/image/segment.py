@@ -13,9 +13,13 @@ everything after the segmentation.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
+from scipy import sparse
 from skimage.segmentation import slic
+
+from .smooth import border_matrix
 
 __all__ = ["Superpixels", "superpixels", "superpixels_from_labels"]
 
@@ -31,6 +35,15 @@ class Superpixels:
     @property
     def count(self) -> int:
         return int(self.sizes.shape[0])
+
+    @cached_property
+    def borders(self) -> sparse.csr_matrix:
+        """Shared border of every pair of superpixels (:func:`~.smooth.border_matrix`).
+
+        Built once per segmentation: the intent's local contrast, the
+        smoothing and the merge's error all read it.
+        """
+        return border_matrix(self.labels, self.count)
 
 
 def _compact_labels(raw: np.ndarray, paint: np.ndarray) -> np.ndarray:

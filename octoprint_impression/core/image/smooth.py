@@ -126,6 +126,7 @@ def smooth_assignment(
     lightness_weight: float = 0.0,
     seed: int = 0,
     structure_weight: float = STRUCTURE_WEIGHT,
+    borders: sparse.csr_matrix | None = None,
 ) -> np.ndarray:
     """Reassign superpixels among the given mixes to trade colour error for shorter borders.
 
@@ -145,8 +146,8 @@ def smooth_assignment(
     border_cost
         What one cell edge of border between two mixes costs, in the unit of
         the colour term (distance × cells); 0 returns ``assigned``.
-    lightness_weight
-        Passed to :func:`~.mapping.distance`.
+    lightness_weight, borders
+        Passed to :func:`~.mapping.distance`; :func:`border_matrix` of ``labels``.
     seed
         Draws which half of the superpixels move in each sweep.
     structure_weight
@@ -194,7 +195,7 @@ def smooth_assignment(
     mixes = np.asarray(mixes_lab, float)
     unary = distance(targets[:, None, :], mixes[None, :, :], lightness_weight)
     unary *= np.asarray(sizes, float)[:, None]
-    w = border_matrix(labels, n).tocoo()
+    w = (border_matrix(labels, n) if borders is None else borders).tocoo()
     edges = np.arange(w.nnz)
     # Each directed border (i, j) once per row: the pair costs of i's choices.
     to_row = sparse.csr_matrix((np.ones(w.nnz), (w.row, edges)), shape=(n, w.nnz))

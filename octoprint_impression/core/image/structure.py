@@ -30,6 +30,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from scipy import sparse
+
 from .smooth import TEXTURE_FACTOR, border_matrix
 
 __all__ = ["MIN_CONTRAST_L", "keep_local_contrast", "local_lightness_contrast"]
@@ -39,10 +41,15 @@ __all__ = ["MIN_CONTRAST_L", "keep_local_contrast", "local_lightness_contrast"]
 MIN_CONTRAST_L = 2.0
 
 
-def local_lightness_contrast(labels: np.ndarray, lightness: np.ndarray) -> np.ndarray:
-    """Each superpixel's L* less its neighbours' border-weighted mean L*, ``(n,)`` (0: no neighbour)."""
+def local_lightness_contrast(
+    labels: np.ndarray, lightness: np.ndarray, borders: sparse.csr_matrix | None = None
+) -> np.ndarray:
+    """Each superpixel's L* less its neighbours' border-weighted mean L*, ``(n,)`` (0: no neighbour).
+
+    ``borders``: :func:`~.smooth.border_matrix` of ``labels`` if the caller has it.
+    """
     n = len(lightness)
-    w = border_matrix(labels, n)
+    w = border_matrix(labels, n) if borders is None else borders
     degree = np.asarray(w.sum(axis=1)).ravel()
     around = (w @ lightness) / np.maximum(degree, 1e-12)
     return np.where(degree > 0, lightness - around, 0.0)
@@ -53,6 +60,7 @@ def keep_local_contrast(
     source_lab: np.ndarray,
     targets_lab: np.ndarray,
     lightness_range: tuple[float, float],
+    borders: sparse.csr_matrix | None = None,
 ) -> np.ndarray:
     """Targets whose superpixels keep the lightness contrast to their neighbours they had.
 
@@ -66,6 +74,8 @@ def keep_local_contrast(
         ``(n, 3)`` their targets after the intent's map.
     lightness_range
         The gamut's lightness ``(lo, hi)``: changed targets stay within it.
+    borders
+        :func:`~.smooth.border_matrix` of ``labels``, if the caller has it.
 
     Returns
     -------
@@ -90,8 +100,10 @@ def keep_local_contrast(
     out = np.asarray(targets_lab, float).copy()
     if len(out) < 2:
         return out
-    src_contrast = local_lightness_contrast(labels, src[:, 0])
-    w = border_matrix(labels, len(out)).tocoo()
+    if borders is None:
+        borders = border_matrix(labels, len(out))
+    src_contrast = local_lightness_contrast(labels, src[:, 0], borders)
+    w = borders.tocoo()
     picture = np.abs(src[w.row, 0] - src[w.col, 0])
     # The texture around: the least, over the neighbours, of each one's median
     # border contrast.  A vessel has a neighbour of smooth fundus, whose
@@ -101,7 +113,7 @@ def keep_local_contrast(
     level = np.full(len(out), np.inf)
     np.minimum.at(level, w.row, median[w.col])
     level[~np.isfinite(level)] = 0.0
-    tgt_contrast = local_lightness_contrast(labels, out[:, 0])
+    tgt_contrast = local_lightness_contrast(labels, out[:, 0], borders)
     tgt_around = out[:, 0] - tgt_contrast
     # More contrast than the map left, never less; the sign is the source's.
     more = (np.abs(src_contrast) > MIN_CONTRAST_L) & (np.abs(src_contrast) > np.abs(tgt_contrast))
