@@ -198,11 +198,24 @@ def palette_colors(palette: PaletteParams) -> tuple[PlanMix, ...]:
     return plan_mixes(palette, palette.mixes)
 
 
-def _short_names(palette: PaletteParams) -> list[str]:
-    initials = [inlet.name.strip()[:1].upper() or "?" for inlet in palette.inlets]
-    if len(set(initials)) == len(initials):
-        return initials
-    return [inlet.name.strip() or f"inlet{i + 1}" for i, inlet in enumerate(palette.inlets)]
+def short_names(names: Sequence[str]) -> list[str]:
+    """The inlets' names as mix names use them: the shortest prefixes that tell them apart.
+
+    Initials when they differ (C, M, Y), else as many letters as it takes,
+    the same number for every name, capitalised: Black, Beige and Red give
+    Bl, Be and Re (``Bl10+Re90``), not the whole names.
+
+    >>> short_names(["Cyan", "Magenta", "Yellow"])
+    ['C', 'M', 'Y']
+    >>> short_names(["Black PLA (starter)", "Beige PLA (starter)", "red"])
+    ['Bl', 'Be', 'Re']
+    """
+    clean = [n.strip() or f"inlet{i + 1}" for i, n in enumerate(names)]
+    for length in range(1, max((len(c) for c in clean), default=0) + 1):
+        prefixes = [c[:length].rstrip() for c in clean]
+        if len({p.casefold() for p in prefixes}) == len(prefixes):
+            return [p[:1].upper() + p[1:] for p in prefixes]
+    return clean  # the same name twice: nothing shorter tells them apart
 
 
 def _grid_ratios(n_inlets: int, parts: int) -> list[tuple[int, ...]]:
@@ -233,7 +246,7 @@ def gamut_mixes(palette: PaletteParams, step: float) -> tuple[Mix, ...]:
     if not 0 < step <= 1:
         raise ValueError(f"step must be within (0, 1], got {step}")
     parts = max(1, round(1.0 / step))
-    names = _short_names(palette)
+    names = short_names([inlet.name for inlet in palette.inlets])
     known = {tuple(round(r, 6) for r in mix.normalised()): mix for mix in palette.mixes}
     out = []
     for combo in _grid_ratios(len(palette.inlets), parts):

@@ -63,7 +63,7 @@ from .config import (
 from .errors import ConfigError
 from .image.io import LoadedImage
 from .image.mapping import bin_samples, choose_mixes, fit_perceptual
-from .palette import _predict_lab_many, carry_calibration, gamut_mixes, plan_mixes
+from .palette import _predict_lab_many, carry_calibration, gamut_mixes, plan_mixes, short_names
 from .progress import Progress
 from .starter_spools import is_starter_list
 
@@ -133,13 +133,6 @@ def spool_hex(spool: Spool) -> str:
     return color.lab_to_hex(np.asarray(value))
 
 
-def _short_names(names: Sequence[str]) -> tuple[str, ...]:
-    initials = [n.strip()[:1].upper() or "?" for n in names]
-    if len(set(initials)) == len(initials):
-        return tuple(initials)
-    return tuple(n.strip() or f"inlet{i + 1}" for i, n in enumerate(names))
-
-
 def palette_for_spools(spools: Sequence[Spool]) -> PaletteParams:
     """The palette of a set of spools: one inlet each, and the paper's kind of mixes.
 
@@ -147,7 +140,7 @@ def palette_for_spools(spools: Sequence[Spool]) -> PaletteParams:
     three inlets): measured mixes of other filaments would not apply.
     """
     inlets = tuple(Inlet(s.name.strip(), spool_hex(s)) for s in spools)
-    names = _short_names([s.name for s in spools])
+    names = tuple(short_names([s.name for s in spools]))
     return PaletteParams(inlets=inlets, mixes=papers_six(len(inlets), names))
 
 

@@ -99,3 +99,17 @@ def test_gamut_reuses_the_palettes_own_mixes():
     palette = PaletteParams()
     mixes = gamut_mixes(palette, 0.5)
     assert sorted(m.name for m in mixes) == sorted(m.name for m in palette.mixes)
+
+
+def test_mixes_of_spools_whose_initials_collide_have_short_readable_names():
+    # The starter list's Black and Beige: the mix names the tab shows stay short
+    # ("Bl90+Re10"), not the spools' whole names joined with their ratios.
+    from octoprint_impression.core.starter_spools import STARTER_SPOOLS
+    from octoprint_impression.core.suggest import palette_for_spools
+
+    by_name = {s.name.split()[0]: s for s in STARTER_SPOOLS}
+    palette = palette_for_spools([by_name["Black"], by_name["Red"], by_name["Beige"]])
+    names = [m.name for m in gamut_mixes(palette, 0.1)]
+    assert "Bl90+Re10" in names and "Re20+Be80" in names
+    assert max(len(n) for n in names) <= len("Bl10+Re10+Be80")
+    assert len(set(names)) == 66
