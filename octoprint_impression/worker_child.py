@@ -32,11 +32,17 @@ def _child_return_free_memory() -> None:
 
     glibc keeps freed heap for reuse, so an idle warm child would stay as large as
     its biggest job was; ``malloc_trim`` returns it.  Elsewhere (no glibc) nothing happens.
+
+    What survives the collection (the numeric stack's modules, about 90,000
+    objects) is then frozen out of the collector's sight until the next idle
+    moment: a full collection of it in the middle of a preview cost 60 ms.
     """
     import ctypes
     import gc
 
+    gc.unfreeze()
     gc.collect()
+    gc.freeze()
     with contextlib.suppress(OSError, AttributeError):
         ctypes.CDLL("libc.so.6").malloc_trim(0)
 
