@@ -103,8 +103,9 @@ def test_alpha_holes_are_no_paint(tmp_path):
     assert [m.name for m in plan.mixes] == ["C"]
     assert plan.stats["area_mm2"]["C"] == pytest.approx((1600 - 400) * 0.04)
     png = Image.open(__import__("io").BytesIO(plan_to_png(plan)))
-    arr = np.asarray(png)
-    assert png.mode == "RGBA" and arr.shape == (40, 40, 4)
+    # What a browser shows: the decoded pixels (a palette PNG with a transparent index).
+    arr = np.asarray(png.convert("RGBA"))
+    assert arr.shape == (40, 40, 4)
     assert (arr[10:30, 10:30, 3] == 0).all() and (arr[0, 0] == (0, 160, 224, 255)).all()
 
 

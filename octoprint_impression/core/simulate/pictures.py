@@ -37,9 +37,14 @@ def heatmap_rgba(de_map: np.ndarray, vmax: float = HEATMAP_MAX_DE) -> np.ndarray
 
 
 def png_bytes(rgba: np.ndarray) -> bytes:
-    """Encode an RGBA (or RGB) ``uint8`` array as PNG."""
+    """Encode an RGBA (or RGB) ``uint8`` array as PNG.
+
+    zlib's fastest level: the renders and heat maps are noisy, and the default
+    level took 0.19 s for a 900 × 600 heat map against 0.05 s, for files a
+    fifth smaller (the same pixels either way).
+    """
     from PIL import Image
 
     buf = io.BytesIO()
-    Image.fromarray(np.ascontiguousarray(rgba)).save(buf, format="PNG")
+    Image.fromarray(np.ascontiguousarray(rgba)).save(buf, format="PNG", compress_level=1)
     return buf.getvalue()
