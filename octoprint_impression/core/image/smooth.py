@@ -196,43 +196,86 @@ def smooth_assignment(
     unary = distance(targets[:, None, :], mixes[None, :, :], lightness_weight)
     unary *= np.asarray(sizes, float)[:, None]
     w = (border_matrix(labels, n) if borders is None else borders).tocoo()
-    edges = np.arange(w.nnz)
-    # Each directed border (i, j) once per row: the pair costs of i's choices.
-    to_row = sparse.csr_matrix((np.ones(w.nnz), (w.row, edges)), shape=(n, w.nnz))
     picture = distance(targets[w.row], targets[w.col], lightness_weight)
     level = texture_level(w, picture)
-    level = np.minimum(level[w.row], level[w.col])[:, None]
-    printed = distance(mixes[:, None, :], mixes[None, :, :], lightness_weight)
+    costs = _BorderCosts(
+        w,
+        border_cost,
+        structure_weight,
+        picture,
+        np.minimum(level[w.row], level[w.col])[:, None],
+        distance(mixes[:, None, :], mixes[None, :, :], lightness_weight),
+    )
+    return _settle(out, unary, w.row, w.col, costs, seed)
 
-    def pair_costs(nb: np.ndarray) -> np.ndarray:
-        """(borders, k): what each choice of a border's first side costs against ``nb``."""
-        pair = border_cost * (np.arange(k)[None, :] != nb[:, None])
-        if structure_weight > 0:
-            pair = pair + structure_weight * lost_contrast(
-                picture[:, None], printed[:, nb].T, level
+
+class _BorderCosts:
+    """What each superpixel's choices cost along its borders, given its neighbours' mixes.
+
+    ``w`` (COO) holds every directed border (i, j) with its length; ``picture``
+    the picture's contrast across it, ``level`` the texture floor there,
+    ``printed`` (k, k) the contrast between two mixes.
+    """
+
+    def __init__(
+        self,
+        w: sparse.coo_matrix,
+        border_cost: float,
+        structure_weight: float,
+        picture: np.ndarray,
+        level: np.ndarray,
+        printed: np.ndarray,
+    ) -> None:
+        n, self.k = w.shape[0], printed.shape[0]
+        # Each directed border (i, j) once per row: the pair costs of i's choices.
+        self.to_row = sparse.csr_matrix(
+            (np.ones(w.nnz), (w.row, np.arange(w.nnz))), shape=(n, w.nnz)
+        )
+        self.length, self.border_cost, self.structure_weight = w.data, border_cost, structure_weight
+        self.picture, self.level, self.printed = picture, level, printed
+
+    def __call__(self, nb: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """(rows, k): each choice's border cost against the other sides' mixes ``nb``
+        (per border), for all superpixels or only ``rows``.
+
+        A subset sums the same borders in the same order as the whole: the same bits.
+        """
+        product, edges = self.to_row, slice(None)
+        if rows is not None:
+            sub = self.to_row[rows]
+            edges = sub.indices
+            product = sparse.csr_matrix(
+                (sub.data, np.arange(sub.nnz), sub.indptr), shape=(len(rows), sub.nnz)
             )
-        return to_row @ (w.data[:, None] * pair)
-
-    return _settle(out, unary, w.col, pair_costs, seed)
+        nb = nb[edges]
+        pair = self.border_cost * (np.arange(self.k)[None, :] != nb[:, None])
+        if self.structure_weight > 0:
+            pair = pair + self.structure_weight * lost_contrast(
+                self.picture[edges][:, None], self.printed[:, nb].T, self.level[edges]
+            )
+        return product @ (self.length[edges][:, None] * pair)
 
 
 def _settle(
     out: np.ndarray,
     unary: np.ndarray,
+    side: np.ndarray,
     neighbour: np.ndarray,
-    pair_costs: Callable[[np.ndarray], np.ndarray],
+    pair_costs: Callable[[np.ndarray, np.ndarray | None], np.ndarray],
     seed: int,
 ) -> np.ndarray:
     """Sweeps of half the superpixels each moving to its cheapest mix, until none moves.
 
     ``out`` (modified) is the assignment, ``unary`` (n, k) each choice's colour cost,
-    ``neighbour`` each border's other side, ``pair_costs(nb)`` each choice's border cost
-    given the other sides' mixes ``nb``.
+    ``side`` and ``neighbour`` each border's two sides, ``pair_costs(nb, rows)``
+    each choice's border cost given the other sides' mixes ``nb`` (for ``rows``,
+    or all superpixels).  After the first sweep only the superpixels beside one
+    that moved are costed again: the rest cost what they cost.
     """
     rng = np.random.default_rng(seed)
     n = len(out)
+    cost = unary + pair_costs(out[neighbour], None)
     for _ in range(MAX_SWEEPS):
-        cost = unary + pair_costs(out[neighbour])
         best = np.argmin(cost, axis=1)
         move = (rng.random(n) < 0.5) & (best != out)
         if not move.any():
@@ -241,4 +284,6 @@ def _settle(
                 break
             continue
         out[move] = best[move]
+        near = np.unique(side[move[neighbour]])
+        cost[near] = unary[near] + pair_costs(out[neighbour], near)
     return out
