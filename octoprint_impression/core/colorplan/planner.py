@@ -62,7 +62,7 @@ from ..image.grid import GridSpec, grid_spec, resample
 from ..image.io import LoadedImage, load_image
 from ..image.mapping import distance
 from ..image.segment import Superpixels, superpixels
-from ..image.smooth import border_matrix, smooth_assignment, texture_level
+from ..image.smooth import smooth_assignment, texture_level
 from ..progress import Progress
 from .model import NO_PAINT, ColorPlan, PlanMix
 from .modes import (

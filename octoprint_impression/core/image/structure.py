@@ -29,7 +29,6 @@ compress is unchanged.
 from __future__ import annotations
 
 import numpy as np
-
 from scipy import sparse
 
 from .smooth import TEXTURE_FACTOR, border_matrix
