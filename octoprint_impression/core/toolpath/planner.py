@@ -72,6 +72,7 @@ class _MixPaths:
         self._contours: dict[int, Any] = {}
         self._thin: dict[int, Any] = {}
         self._starts: dict[int, set[tuple[float, float]]] = {}  # centre lines' starts, even layers
+        self._nearest: dict[int, dict[str, Any]] = {}  # _areas_mm2's transform, even layers
         self.head: np.ndarray | None = np.zeros(2)
 
     def _items(self, m: int, mask: np.ndarray, parity: int) -> list[Any]:
@@ -125,7 +126,9 @@ class _MixPaths:
         self.excluded |= mask & ~covered
         if not kept:
             return None
-        areas = _areas_mm2(owner, covered, len(kept), self.pitch)
+        # The first parity's transform, for the second (then let go: memory).
+        seen = self._nearest.setdefault(m, {}) if parity == 0 else self._nearest.pop(m, None)
+        areas = _areas_mm2(owner, covered, len(kept), self.pitch, seen)
         paths = _section_paths(
             kept, areas, mask, self.pitch, self.plan.height_mm, pr.line_width_mm, self.walk
         )
@@ -264,18 +267,29 @@ def _too_short(gp: GridPath, point_pitch_mm: float, line_width_mm: float) -> boo
     return steps * point_pitch_mm * (1.0 - MAX_WIPE_SHARE) < 0.5 * line_width_mm - 1e-9
 
 
-def _areas_mm2(owner: np.ndarray, covered: np.ndarray, n: int, pitch: float) -> np.ndarray:
+def _areas_mm2(
+    owner: np.ndarray, covered: np.ndarray, n: int, pitch: float, seen: dict[str, Any] | None = None
+) -> np.ndarray:
     """Painted area each path stands for: the covered cells nearest its own cells.
 
     On the bounding box of the covered cells and the paths' cells (the paths
     lie on their mix's cells, so this is the mix's box): the nearest path
     cell of a covered cell is the same, and a small mix costs its box only.
+    ``seen`` keeps the nearest path cell of every cell for the next call: the
+    other parity of layers of a contour mix prints the same cells (its seams
+    shifted), so the transform, a third of the toolpath stage, is not made again.
     """
     box = ndimage.find_objects((covered | (owner >= 0)).astype(np.int8))
     if not box or box[0] is None:
         return np.zeros(n)
     sub_owner, sub_covered = owner[box[0]], covered[box[0]]
-    _, (ir, ic) = ndimage.distance_transform_edt(sub_owner < 0, return_indices=True)
+    off_path = sub_owner < 0
+    if seen and seen["box"] == box[0] and np.array_equal(seen["off_path"], off_path):
+        ir, ic = seen["ir"], seen["ic"]
+    else:
+        _, (ir, ic) = ndimage.distance_transform_edt(off_path, return_indices=True)
+        if seen is not None:
+            seen.update(box=box[0], off_path=off_path, ir=ir, ic=ic)
     nearest = sub_owner[ir, ic]
     return np.bincount(nearest[sub_covered], minlength=n)[:n] * pitch * pitch
 
