@@ -38,7 +38,9 @@ class EntryGrid:
 
     def __init__(self, shape: tuple[int, int]) -> None:
         self.labels = np.full(shape, -1, np.int32)
+        self._flat = self.labels.reshape(-1)  # a view: writes go to ``labels``
         rows, cols = shape
+        self._cols = cols
         self._blocks = (-(-rows // BLOCK_CELLS), -(-cols // BLOCK_CELLS))
         self._count = np.zeros(self._blocks, np.int64)
         top = np.arange(self._blocks[0]) * BLOCK_CELLS
@@ -53,18 +55,21 @@ class EntryGrid:
         """Label the cells ``(rows, cols)`` with ``value`` (``-1`` removes their label)."""
         r = np.asarray(rows, np.intp)
         c = np.asarray(cols, np.intp)
-        before = self.labels[r, c] >= 0
+        # One flat index instead of two: a ring's cells are a few dozen, and
+        # this is called once per ring, so numpy's per-call cost is the cost.
+        flat = r * self._cols + c
+        labels = self._flat
+        before = labels[flat] >= 0
         # A cell named twice counts once: of distinct markers written to the
         # same cell only the last stays (no sort, unlike np.unique).
         marker = -2 - np.arange(r.size, dtype=np.int32)
-        self.labels[r, c] = marker
-        once = self.labels[r, c] == marker
-        self.labels[r, c] = value
+        labels[flat] = marker
+        once = labels[flat] == marker
+        labels[flat] = value
         change = (1 if value >= 0 else 0) - before[once].astype(np.int64)
         if change.any():
             block = (r[once] // BLOCK_CELLS) * self._blocks[1] + c[once] // BLOCK_CELLS
-            delta = np.bincount(block, weights=change, minlength=self._count.size)
-            self._count += delta.astype(np.int64).reshape(self._blocks)
+            np.add.at(self._count.reshape(-1), block, change)
 
     def _scan(self, b: int, p0: float, p1: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Labelled cells of block ``b`` and their squared distances to ``(p0, p1)``."""
