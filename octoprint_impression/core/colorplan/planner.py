@@ -158,7 +158,11 @@ def _mean_delta_e(image: _Palettised, cells: np.ndarray, mix_lab: np.ndarray) ->
         return 0.0
     n_mix = max(len(mix_lab), 1)
     pairs = image.index[painted] * n_mix + cells[painted]
-    uniq, counts = np.unique(pairs, return_counts=True)
+    # Counted rather than sorted (np.unique): the same pairs and counts, in a
+    # fifth of the time; the pairs span colours × mixes, a few million at most.
+    counts = np.bincount(pairs, minlength=len(image.lab) * n_mix)
+    uniq = np.flatnonzero(counts)
+    counts = counts[uniq]
     d = color.delta_e00(image.lab[uniq // n_mix], mix_lab[uniq % n_mix])
     return float((d * counts).sum() / counts.sum())
 

@@ -50,13 +50,22 @@ def _compact_labels(raw: np.ndarray, paint: np.ndarray) -> np.ndarray:
     """Renumber labels to 0..n-1 in raster order of first appearance; -1 off paint."""
     flat = np.where(paint, raw, -1).ravel()
     painted = flat >= 0
-    uniq, first, inverse = np.unique(flat[painted], return_index=True, return_inverse=True)
-    # np.unique sorts by value; re-rank by first appearance so the numbering
-    # does not depend on the library's own label values.
-    rank = np.empty(uniq.size, np.int64)
-    rank[np.argsort(first, kind="stable")] = np.arange(uniq.size)
+    values = flat[painted]
     out = np.full(flat.shape, -1, np.int32)
-    out[painted] = rank[inverse]
+    if values.size == 0:
+        return out.reshape(raw.shape)
+    # Each label's first cell, by a minimum per label (SLIC's and connected
+    # parts' numbers stay below the cell count; sparser values are made dense
+    # first); the numbering then does not depend on the library's own values.
+    if int(values.max()) >= 4 * values.size:
+        values = np.unique(values, return_inverse=True)[1].ravel()
+    top = int(values.max()) + 1
+    first = np.full(top, values.size, np.int64)
+    np.minimum.at(first, values, np.arange(values.size))
+    present = np.flatnonzero(first < values.size)
+    rank = np.full(top, -1, np.int64)
+    rank[present[np.argsort(first[present])]] = np.arange(present.size)
+    out[painted] = rank[values]
     return out.reshape(raw.shape)
 
 
