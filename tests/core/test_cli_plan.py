@@ -37,8 +37,8 @@ def test_plan_writes_preview_and_stats(tmp_path, picture, capsys):
     assert st["grid"] == [60, 90]
     assert st["width_mm"] == pytest.approx(18) and st["height_mm"] == pytest.approx(12)
     im = Image.open(preview)
-    assert im.mode == "RGBA" and im.size == (90, 60)
-    alpha = np.asarray(im)[..., 3]
+    assert im.format == "PNG" and im.size == (90, 60)
+    alpha = np.asarray(im.convert("RGBA"))[..., 3]  # a palette PNG: the viewer's pixels
     assert (alpha[:10, :10] == 0).all() and (alpha[20:, 20:] == 255).all()
     assert "grid 60×90" in capsys.readouterr().out
 
