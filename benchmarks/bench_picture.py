@@ -62,7 +62,7 @@ from common import markdown_table  # noqa: E402
 from vessels import score_vessels, vessel_mask  # noqa: E402
 
 from octoprint_impression.core import color  # noqa: E402
-from octoprint_impression.core.colorplan.planner import plan_preview_rgba  # noqa: E402
+from octoprint_impression.core.colorplan.picture import plan_preview_rgba  # noqa: E402
 from octoprint_impression.core.config import apply_overrides, settings_from_dict  # noqa: E402
 from octoprint_impression.core.image.io import LoadedImage  # noqa: E402
 from octoprint_impression.core.pipeline import preview  # noqa: E402

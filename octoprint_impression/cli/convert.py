@@ -106,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
     )
     # The numeric stack loads here, once the input is checked: it takes seconds (tens on
     # a Raspberry Pi), and a usage error should not wait for it.
-    from ..core.colorplan.planner import plan_to_png
+    from ..core.colorplan.picture import plan_to_png
     from ..core.pipeline import convert
 
     show = progress_printer("convert")

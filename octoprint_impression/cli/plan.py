@@ -50,7 +50,8 @@ def run(args: argparse.Namespace) -> int:
     )
     # The numeric stack loads here, once the input is checked: it takes seconds (tens on
     # a Raspberry Pi), and a usage error should not wait for it.
-    from ..core.colorplan.planner import make_color_plan, plan_to_png
+    from ..core.colorplan.picture import plan_to_png
+    from ..core.colorplan.planner import make_color_plan
 
     show = progress_printer("plan")
     plan = make_color_plan(args.image, settings, Progress(show) if show else Progress())

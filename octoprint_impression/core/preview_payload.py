@@ -68,7 +68,7 @@ PARTS = ("plan", "toolpath", "stats", "intents", "predicted")
 
 def plan_part(plan: Any) -> dict[str, Any]:
     """The colour plan's picture (``plan_png``) and summary (``plan``: grid, size, mixes)."""
-    from .colorplan.planner import plan_to_png
+    from .colorplan.picture import plan_to_png
 
     return {
         "plan_png": data_url(plan_to_png(plan)),
@@ -96,7 +96,7 @@ def stats_part(plan: Any, toolpath: Any, gcode: Any) -> dict[str, Any]:
 
 def intents_part(intents: Any, plan_png: str | None = None) -> dict[str, Any]:
     """Both rendering intents' plans with their figures, the chosen one first."""
-    from .colorplan.planner import plan_to_png
+    from .colorplan.picture import plan_to_png
 
     return {
         "intents": [

@@ -13,7 +13,8 @@ from skimage.transform import resize
 
 from octoprint_impression.core import color
 from octoprint_impression.core.colorplan.model import NO_PAINT
-from octoprint_impression.core.colorplan.planner import make_color_plan, plan_to_png
+from octoprint_impression.core.colorplan.picture import plan_to_png
+from octoprint_impression.core.colorplan.planner import make_color_plan
 from octoprint_impression.core.config import Inlet, Mix, PaletteParams, settings_from_dict
 from octoprint_impression.core.errors import Cancelled, ConfigError, NothingToPrint, PlacementError
 from octoprint_impression.core.image.io import LoadedImage

@@ -1,1 +1,1 @@
-"""The colour plan: its model (:mod:`.model`) and the stage that makes it (:mod:`.planner`)."""
+"""The colour plan: its model (:mod:`.model`), the stage that makes it (:mod:`.planner`) and its picture (:mod:`.picture`)."""
