@@ -60,7 +60,7 @@ from ..image.grid import GridSpec, grid_spec, resample
 from ..image.io import LoadedImage, load_image
 from ..image.mapping import distance
 from ..image.segment import Superpixels, superpixels
-from ..image.smooth import smooth_assignment, texture_level
+from ..image.smooth import border_contrast, smooth_assignment, texture_level
 from ..progress import Progress
 from .model import NO_PAINT, ColorPlan, PlanMix
 from .modes import (
@@ -164,7 +164,11 @@ def _mean_delta_e(image: _Palettised, cells: np.ndarray, mix_lab: np.ndarray) ->
 
 
 def _merge_error(
-    sp: Superpixels, targets: np.ndarray, mix_lab: np.ndarray, structure_weight: float
+    sp: Superpixels,
+    targets: np.ndarray,
+    mix_lab: np.ndarray,
+    structure_weight: float,
+    contrast: np.ndarray | None = None,
 ) -> RenderError:
     """Each superpixel's error in each mix in use: what the cleanup's merge weighs.
 
@@ -182,14 +186,15 @@ def _merge_error(
     """
     err = distance(targets[:, None, :], mix_lab[None, :, :], PERCEPTUAL_LIGHTNESS_WEIGHT)
     w = sp.borders.tocoo()
-    picture = distance(targets[w.row], targets[w.col], PERCEPTUAL_LIGHTNESS_WEIGHT)
+    if contrast is None:  # the smoothing did not run
+        contrast = border_contrast(w, targets, PERCEPTUAL_LIGHTNESS_WEIGHT)
     # The contrast a merge takes from the picture is weighed as the smoothing
     # weighs it, so a stroke the smoothing kept is not merged away after it.
     return RenderError(
         sp.labels,
         err,
         target_lab=targets,
-        texture=texture_level(w, picture),
+        texture=texture_level(w, contrast),
         mix_lab=mix_lab,
         lightness_weight=PERCEPTUAL_LIGHTNESS_WEIGHT,
         structure_weight=structure_weight,
@@ -292,6 +297,9 @@ class _Assigned:
     dithered: bool
     clusters: int
     extra: dict[str, Any]  # figures for the plan's stats
+    #: The targets' contrast across the superpixels' borders (lightness weighted),
+    #: if the smoothing computed it: the merge weighs the same.
+    contrast: np.ndarray | None = None
 
 
 def _smooth(
@@ -300,6 +308,7 @@ def _smooth(
     candidates_lab: np.ndarray,
     sp_mix: np.ndarray,
     settings: Settings,
+    contrast: np.ndarray,
 ) -> tuple[np.ndarray, int]:
     """Smooth the superpixels' mixes (:mod:`core.image.smooth`); also how many changed.
 
@@ -333,6 +342,7 @@ def _smooth(
         structure_weight=rendering_intent(opts.intent).structure_weight,
         seed=opts.seed,
         borders=sp.borders,
+        contrast=contrast,
     )
     return chosen[smoothed], int((smoothed != current).sum())
 
@@ -352,14 +362,18 @@ def _assign(sp: Superpixels, settings: Settings, progress: Progress) -> _Assigne
         sp_mix = chosen[
             dither_assignment(sp.labels, sp.sizes, targets, cand_lab[chosen], lightness_weight=lw)
         ]
-    elif opts.border_cost > 0:
-        sp_mix, extra["superpixels_smoothed"] = _smooth(sp, targets, cand_lab, sp_mix, settings)
+    contrast = None
+    if not dither and opts.border_cost > 0:
+        contrast = border_contrast(sp.borders, targets, PERCEPTUAL_LIGHTNESS_WEIGHT)
+        sp_mix, extra["superpixels_smoothed"] = _smooth(
+            sp, targets, cand_lab, sp_mix, settings, contrast
+        )
     clusters = extra.pop("clusters")
     extra.update(mode.figures(candidates, sp_mix))
     if pmap is not None:
         extra["lightness_range"] = [round(v, 2) for v in pmap.lightness_in]
         extra["lightness_range_mapped"] = [round(v, 2) for v in pmap.lightness_out]
-    return _Assigned(candidates, cand_lab, targets, sp_mix, dither, clusters, extra)
+    return _Assigned(candidates, cand_lab, targets, sp_mix, dither, clusters, extra, contrast)
 
 
 def _cleanup(
@@ -405,6 +419,7 @@ def _cleanup(
                 assigned.targets,
                 assigned.candidates_lab[in_use],
                 rendering_intent(opts.intent).structure_weight,
+                assigned.contrast,
             ),
             "merge_cells": merge_cells,
             "max_mean_error": opts.merge_max_error,

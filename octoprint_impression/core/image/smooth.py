@@ -55,6 +55,7 @@ __all__ = [
     "STRUCTURE_FLOOR",
     "STRUCTURE_WEIGHT",
     "TEXTURE_FACTOR",
+    "border_contrast",
     "border_matrix",
     "lost_contrast",
     "texture_level",
@@ -99,6 +100,16 @@ def lost_contrast(picture: np.ndarray, printed: np.ndarray, level: np.ndarray) -
     return np.maximum(np.asarray(picture) - floor - np.asarray(printed), 0.0)
 
 
+def border_contrast(w: sparse.spmatrix, colours: np.ndarray, lightness_weight: float) -> np.ndarray:
+    """The contrast (:func:`~.mapping.distance`) of ``colours`` across every border of ``w``.
+
+    ``w`` is :func:`border_matrix` (any sparse format); the result follows its
+    COO order, one value per directed border.
+    """
+    w = w.tocoo()
+    return distance(colours[w.row], colours[w.col], lightness_weight)
+
+
 def border_matrix(labels: np.ndarray, n: int) -> sparse.csr_matrix:
     """Shared border of every pair of superpixels, in cell edges (symmetric, n × n).
 
@@ -127,6 +138,7 @@ def smooth_assignment(
     seed: int = 0,
     structure_weight: float = STRUCTURE_WEIGHT,
     borders: sparse.csr_matrix | None = None,
+    contrast: np.ndarray | None = None,
 ) -> np.ndarray:
     """Reassign superpixels among the given mixes to trade colour error for shorter borders.
 
@@ -146,8 +158,9 @@ def smooth_assignment(
     border_cost
         What one cell edge of border between two mixes costs, in the unit of
         the colour term (distance × cells); 0 returns ``assigned``.
-    lightness_weight, borders
-        Passed to :func:`~.mapping.distance`; :func:`border_matrix` of ``labels``.
+    lightness_weight, borders, contrast
+        Passed to :func:`~.mapping.distance`; if the caller has them, :func:`border_matrix`
+        of ``labels`` and :func:`border_contrast` of the targets over it.
     seed
         Draws which half of the superpixels move in each sweep.
     structure_weight
@@ -196,7 +209,7 @@ def smooth_assignment(
     unary = distance(targets[:, None, :], mixes[None, :, :], lightness_weight)
     unary *= np.asarray(sizes, float)[:, None]
     w = (border_matrix(labels, n) if borders is None else borders).tocoo()
-    picture = distance(targets[w.row], targets[w.col], lightness_weight)
+    picture = border_contrast(w, targets, lightness_weight) if contrast is None else contrast
     level = texture_level(w, picture)
     costs = _BorderCosts(
         w,
