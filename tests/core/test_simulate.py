@@ -337,3 +337,17 @@ def test_purge_tower_goes_left_when_the_right_is_full_and_no_switch_costs_nothin
     one.line(50, 10)
     alone = purge_tower(simulate(one.text()), 90.0)
     assert (alone.switches, alone.waste_mm3, alone.extra_time_s, alone.time_ratio) == (0, 0, 0, 1)
+
+
+def test_a_run_of_moves_reads_as_line_by_line_whatever_its_words():
+    # Runs of plain moves are parsed in one go; exponents, tabs, lower case and
+    # a malformed number must come out as each line alone would read them.
+    run = ["G1 X1E-3 Y2 F600", "g1\tx3 y4 e0.5", "G1 X5 Y6 E0.25 ; comment", "G0 X7 Y8"]
+    alone = [read_gcode(["G90", "M83", *run[: i + 1]]) for i in range(len(run))]
+    moves = read_gcode(["G90", "M83", *run])
+    assert np.allclose(moves.end[:, :2], [[0.001, 2], [3, 4], [5, 6], [7, 8]])
+    assert np.allclose(moves.e, [0, 0.5, 0.25, 0])
+    for i, one in enumerate(alone):
+        assert np.array_equal(moves.end[i], one.end[-1]) and moves.e[i] == one.e[-1]
+    bad = read_gcode(["G90", "M83", "G1 X1 Y1", "G1 X1.5.3 Y2", "G1 X3 Y3"])
+    assert np.allclose(bad.end[-1, :2], [3, 3])

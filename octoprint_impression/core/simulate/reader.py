@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
@@ -278,23 +279,26 @@ def _motion_block(
     lines: list[str], numbers: list[int], st: _State, tags: tuple[int, int, int, int]
 ) -> np.ndarray | None:
     """Rows for a run of ``G0``/``G1`` lines with absolute XYZ and relative E,
-    parsed with numpy at once; ``None`` if the run holds anything else (a
-    mixing factor, a bad number), which the caller then reads line by line.
-
+    parsed with numpy at once (each word's first byte is its letter; blanked,
+    the rest is numbers numpy parses in C); ``None`` if the run holds anything
+    else (a mixing factor, a bad number): the caller reads it line by line.
     Updates the state's position and feed rate to the run's end.
     """
     code = [ln.split(";", 1)[0] if ";" in ln else ln for ln in lines]
-    tokens = " ".join(code).upper().split()
     try:
-        letters = np.frombuffer("".join(t[0] for t in tokens).encode("ascii"), dtype=np.uint8)
-        values = np.array([t[1:] for t in tokens], dtype=np.float64)
-    except (ValueError, UnicodeEncodeError):
-        return None
-    if not np.isin(letters, _LETTERS).all():
+        text = np.frombuffer(" ".join(code).upper().encode("ascii"), np.uint8).copy()
+        first = text > 32  # letters and digits: not a space or a tab
+        first[1:] &= text[:-1] <= 32
+        letters = text[first]
+        text[first] = 32
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # a word that is not a number: line by line
+            values = np.fromstring(text.tobytes().decode("ascii"), sep=" ")
+    except (UnicodeEncodeError, ValueError, DeprecationWarning):
         return None
     is_g = letters == ord("G")
     n = len(lines)
-    if int(is_g.sum()) != n:
+    if values.size != letters.size or int(is_g.sum()) != n or not np.isin(letters, _LETTERS).all():
         return None
     line_of = np.cumsum(is_g) - 1
 
@@ -318,8 +322,7 @@ def _motion_block(
     keep = (end != start).any(axis=1) | (de != 0.0)
     st.pos = [float(v) for v in end[-1]]
     st.feed = float(feed[-1])
-    k = int(keep.sum())
-    out = np.empty((k, 13))
+    out = np.empty((int(keep.sum()), 13))
     out[:, 0:3] = start[keep]
     out[:, 3:6] = end[keep]
     out[:, 6] = de[keep]
