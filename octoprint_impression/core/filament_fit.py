@@ -30,13 +30,9 @@ from typing import Any
 
 import numpy as np
 
-from . import color
 from .colorplan.model import ColorPlan
-from .config import Settings
-from .image.grid import grid_spec, resample
-from .image.io import LoadedImage
 
-__all__ = ["FilamentFit", "FitThresholds", "filament_fit", "picture_lab_on_grid"]
+__all__ = ["FilamentFit", "FitThresholds", "filament_fit"]
 
 
 @dataclass(frozen=True)
@@ -175,11 +171,3 @@ def filament_fit(
         compressed=bool(compressed),
         neutrals_tinted=bool(tinted),
     )
-
-
-def picture_lab_on_grid(image: LoadedImage, settings: Settings) -> np.ndarray:
-    """The picture's CIELAB on the print grid of these settings, NaN where unpainted."""
-    rgb, paint = resample(image, grid_spec(image.source_size, settings))
-    lab = color.srgb_to_lab(rgb.astype(float))
-    lab[~paint] = np.nan
-    return lab

@@ -23,7 +23,7 @@ from typing import Any, TypeVar
 from .colorplan.model import ColorPlan
 from .colorplan.planner import load_for_settings, make_color_plan, prepare_picture
 from .config import Settings
-from .filament_fit import filament_fit, picture_lab_on_grid
+from .filament_fit import filament_fit
 from .fileio import atomic_output
 from .gcode.estimate import GcodeStats
 from .gcode.format import NullSink
@@ -232,21 +232,21 @@ def preview(
     job = progress.sub(0.0, job_end)
     # Once, for the plans, the comparison and the filament fit.
     image = load_for_settings(image, settings)
-    plan_input: Any = image
     check_settings(settings)  # a typo in a template fails now, not after the plan
     lo, hi = STAGES["plan"]
-    if compare_intents:
-        plan_input = prepare_picture(image, settings, job.sub(lo, hi))
-    plan, t_plan = _timed(lambda: make_color_plan(plan_input, settings, job.sub(lo, hi)))
+    times: dict[str, float] = {}
+    plan_input = prepare_picture(image, settings, job.sub(lo, hi), times)
+    plan, times["load_plan"] = _timed(
+        lambda: make_color_plan(plan_input, settings, job.sub(lo, hi))
+    )
     emit("plan", plan)
-    # The warning that the filaments cannot make the picture needs only the plan: it shows
-    # with the plan, before the toolpaths.
-    fit = filament_fit(plan, picture_lab_on_grid(image, settings))
+    # The warning that the filaments cannot make the picture needs only the plan (and the
+    # picture as the plan saw it): it shows with the plan, before the toolpaths.
+    fit = filament_fit(plan, plan_input.picture_lab())
     emit("fit", None if fit is None else fit.as_dict())
     lo, hi = STAGES["toolpath"]
-    toolpath, t_tp = _timed(lambda: plan_toolpath(plan, settings, job.sub(lo, hi)))
+    toolpath, times["toolpath"] = _timed(lambda: plan_toolpath(plan, settings, job.sub(lo, hi)))
     emit("toolpath", toolpath)
-    times = {"load_plan": t_plan, "toolpath": t_tp}
     lo, hi = STAGES["gcode"]
     sink: Any = io.StringIO() if predict else NullSink()
     gcode, times["gcode"] = _timed(

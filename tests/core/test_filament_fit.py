@@ -7,9 +7,9 @@ import pytest
 
 from harness.landscape import landscape_rgb
 from octoprint_impression.core import color
-from octoprint_impression.core.colorplan.planner import make_color_plan
+from octoprint_impression.core.colorplan.planner import make_color_plan, prepare_picture
 from octoprint_impression.core.config import settings_from_dict
-from octoprint_impression.core.filament_fit import filament_fit, picture_lab_on_grid
+from octoprint_impression.core.filament_fit import filament_fit
 from octoprint_impression.core.image.io import LoadedImage
 from octoprint_impression.core.pipeline import preview
 from octoprint_impression.core.preview_payload import preview_payload
@@ -31,8 +31,8 @@ def _palette(spools) -> dict:
 
 def _fit(image: LoadedImage, **groups):
     settings = settings_from_dict({"placement": {"width_mm": 36}, **groups})
-    plan = make_color_plan(image, settings)
-    return filament_fit(plan, picture_lab_on_grid(image, settings))
+    prepared = prepare_picture(image, settings)  # as the preview has it
+    return filament_fit(make_color_plan(prepared, settings), prepared.picture_lab())
 
 
 def test_cyan_magenta_yellow_compress_a_landscape_and_tint_its_sky():

@@ -238,6 +238,13 @@ class PreparedPicture:
     sp: Superpixels
     source_size: tuple[int, int]
 
+    def picture_lab(self) -> np.ndarray:
+        """float ``(rows, cols, 3)``: the picture's CIELAB on the grid as the plans see
+        it (its 8-bit colours), NaN where unpainted."""
+        lab = self.image8.image_lab()
+        lab[self.image8.index < 0] = np.nan
+        return lab
+
 
 def prepare_picture(
     image: str | os.PathLike[str] | LoadedImage,
