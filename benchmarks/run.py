@@ -540,6 +540,14 @@ def report(
     return "\n".join(lines)
 
 
+def _issue_headings() -> list[str]:
+    """The section heading of every per-issue script run, as the report writes them."""
+    return [
+        f"## {title} (`{' '.join([f'benchmarks/{script}', *args])}`)"
+        for script, args, title in ISSUE_BENCHES
+    ]
+
+
 def _only_issue_bench(script: str, out: str) -> int:
     """Rerun one per-issue script and replace (or append) its sections in ``out``.
 
@@ -566,7 +574,10 @@ def _only_issue_bench(script: str, out: str) -> int:
                 text = fh.read()
         if heading in text:
             head, rest = text.split(heading, 1)
-            nxt = rest.find("\n## ")
+            # The section runs to the next script's heading: a script prints "## "
+            # headings of its own, which are part of its section.
+            ends = [rest.find(f"\n{h}") for h in _issue_headings() if h != heading]
+            nxt = min((e for e in ends if e >= 0), default=-1)
             tail = rest[nxt + 1 :] if nxt >= 0 else ""
             text = f"{head}{section}" + (f"\n{tail}" if tail else "")
         else:
