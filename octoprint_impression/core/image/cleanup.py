@@ -104,9 +104,11 @@ class RenderError:
         idx = self.index.ravel()
         ok = (flat > 0) & (idx >= 0)
         tex = np.zeros(len(self.target_lab)) if self.texture is None else self.texture
-        cols = np.column_stack([self.target_lab, tex])[idx[ok]]
+        at, regions = idx[ok], flat[ok]
+        # Channel by channel: a gather of one column, not of a (cells, 4) table.
+        cols = [np.ascontiguousarray(self.target_lab[:, c]) for c in range(3)] + [tex]
         return np.stack(
-            [np.bincount(flat[ok], weights=cols[:, c], minlength=n + 1) for c in range(4)], axis=1
+            [np.bincount(regions, weights=col[at], minlength=n + 1) for col in cols], axis=1
         )
 
     def region_sums(self, lab: np.ndarray, n: int, which: np.ndarray) -> np.ndarray:

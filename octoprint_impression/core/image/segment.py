@@ -109,10 +109,10 @@ def superpixels(
     # slic() rescales its input to 0..1 by the global min/max; dividing
     # the compactness by that range keeps it on the CIELAB scale that
     # scikit-image documents for its own RGB -> Lab conversion.
-    values = lab32[paint]
-    span = float(values.max() - values.min()) or 1.0
-    del values  # a copy of the painted cells: not kept through SLIC (peak memory)
     masked = not paint.all()
+    values = lab32[paint] if masked else lab32  # a copy only when some cells are not painted
+    span = float(values.max() - values.min()) or 1.0
+    del values  # not kept through SLIC (peak memory)
     if masked:
         # slic(mask=…) seeds by clustering the mask's coordinates, which took
         # 20 s and 700 MB for a 500×390 grid with a transparent border.  Instead
@@ -166,7 +166,9 @@ def superpixels_from_labels(raw: np.ndarray, lab: np.ndarray, paint: np.ndarray)
     idx = flat[inside]
     n = int(idx.max()) + 1 if idx.size else 0
     sizes = np.bincount(idx, minlength=n).astype(np.int64)
-    pix = lab.reshape(-1, 3)[inside]
-    sums = np.stack([np.bincount(idx, weights=pix[:, c], minlength=n) for c in range(3)], 1)
+    flat_lab = lab.reshape(-1, 3)
+    sums = np.stack(
+        [np.bincount(idx, weights=flat_lab[:, c][inside], minlength=n) for c in range(3)], 1
+    )
     mean = sums / np.maximum(sizes, 1)[:, None]
     return Superpixels(labels, sizes, mean)
