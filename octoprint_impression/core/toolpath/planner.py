@@ -126,8 +126,11 @@ class _MixPaths:
         self.excluded |= mask & ~covered
         if not kept:
             return None
-        # The first parity's transform, for the second (then let go: memory).
-        seen = self._nearest.setdefault(m, {}) if parity == 0 else self._nearest.pop(m, None)
+        # The first parity's transform, for the second (then let go: memory).  A walk's
+        # parities step on different subgrids, so it never prints the same cells twice.
+        seen = None
+        if not self.walk:
+            seen = self._nearest.setdefault(m, {}) if parity == 0 else self._nearest.pop(m, None)
         areas = _areas_mm2(owner, covered, len(kept), self.pitch, seen)
         paths = _section_paths(
             kept, areas, mask, self.pitch, self.plan.height_mm, pr.line_width_mm, self.walk
