@@ -112,25 +112,38 @@ def test_plan_loses_the_speckle_of_a_gradient_but_not_its_stars():
     assert after.stats["mean_delta_e00"] <= before.stats["mean_delta_e00"] + 0.3
 
 
+def _distinct_plan(image: LoadedImage, **opts: float):
+    return make_color_plan(
+        image,
+        settings_from_dict(
+            {"placement": {"width_mm": 60}, "image": {"palette_mode": "distinct", **opts}}
+        ),
+    )
+
+
 def test_distinct_mode_keeps_one_mix_per_cluster_when_smoothed():
     img, _ = _sky_and_dunes()
     image = LoadedImage.from_array(img)
-    plans = [
-        make_color_plan(
-            image,
-            settings_from_dict(
-                {
-                    "placement": {"width_mm": 60},
-                    "image": {"palette_mode": "distinct", "border_cost": cost},
-                }
-            ),
-        )
-        for cost in (0.0, 25.0)
-    ]
+    plans = [_distinct_plan(image, border_cost=cost, merge_area_mm2=0.0) for cost in (0.0, 25.0)]
     # The same mixes (one per cluster, all different), in fewer regions.
     assert [m.name for m in plans[0].mixes] == [m.name for m in plans[1].mixes]
     assert len({m.name for m in plans[1].mixes}) == len(plans[1].mixes)
     assert _count(plans[1].cells) < _count(plans[0].cells)
+
+
+def test_distinct_mode_merges_look_alike_specks_into_their_cluster_and_keeps_the_stars():
+    img, stars = _sky_and_dunes()
+    image = LoadedImage.from_array(img)
+    unmerged = _distinct_plan(image, merge_area_mm2=0.0)
+    merged = _distinct_plan(image)  # the default look-alike merge
+    # Judged by the clusters' own colours, not the mixes' (which "distinct"
+    # chose not to be the nearest): the mixes stay one per cluster.
+    assert [m.name for m in merged.mixes] == [m.name for m in unmerged.mixes]
+    assert _count(merged.cells) <= _count(unmerged.cells) / 2
+    light = np.array([m.lab[0] for m in merged.mixes])[merged.cells]
+    sky = np.median(light[:100])
+    for r, c in stars:
+        assert light[r - 1 : r + 2, c - 1 : c + 2].min() > sky + 10, (r, c)
 
 
 @pytest.mark.parametrize("value", [-1.0, 1001.0])

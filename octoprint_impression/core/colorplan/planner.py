@@ -313,6 +313,20 @@ class _Assigned:
     contrast: np.ndarray | None = None
 
 
+def _cluster_centres(
+    sizes: np.ndarray, targets: np.ndarray, cluster: np.ndarray, n: int
+) -> np.ndarray:
+    """``(n, 3)``: each cluster's mean target, weighted by the superpixels' sizes.
+
+    The colour the palette mode "distinct" judges a cluster by: its mix is
+    deliberately not the nearest one, so the mix's own colour would not do.
+    """
+    w = sizes.astype(float)
+    sums = np.zeros((n, 3))
+    np.add.at(sums, cluster, targets * w[:, None])
+    return sums / np.maximum(np.bincount(cluster, w, n), 1e-9)[:, None]
+
+
 def _smooth(
     sp: Superpixels,
     targets: np.ndarray,
@@ -333,10 +347,7 @@ def _smooth(
         # One mix per cluster, deliberately not the nearest: superpixels
         # move between clusters, judged by the clusters' own centres (the
         # weighted mean of their targets), and keep their cluster's mix.
-        w = sp.sizes.astype(float)
-        sums = np.zeros((len(chosen), 3))
-        np.add.at(sums, current, targets * w[:, None])
-        centres = sums / np.maximum(np.bincount(current, w, len(chosen)), 1e-9)[:, None]
+        centres = _cluster_centres(sp.sizes, targets, current, len(chosen))
     else:
         centres = candidates_lab[chosen]
     # Lightness weighted in either intent (as the look-alike merge is):
@@ -415,20 +426,23 @@ def _cleanup(
     in_use = mixes_present(cells)
     cells = np.where(cells >= 0, np.searchsorted(in_use, cells), NO_PAINT)
     rule: dict[str, Any] = {}
-    # Not in "distinct": its mixes are not the nearest ones on purpose, so a
-    # merge judged by colour error would undo the mode's one mix per cluster.
-    # Nor when dithering: the merge would judge the alternation as noise.
-    if (
-        merge_cells > min_cells
-        and in_use.size > 1
-        and not palette_mode(opts.palette_mode).one_mix_per_cluster
-        and not assigned.dithered
-    ):
+    # Not when dithering: the merge would judge the alternation as noise.
+    if merge_cells > min_cells and in_use.size > 1 and not assigned.dithered:
+        mix_lab = assigned.candidates_lab[in_use]
+        if palette_mode(opts.palette_mode).one_mix_per_cluster:
+            # "distinct" gives each cluster a different mix, deliberately not
+            # the nearest: judged by the mixes' colours the merge would undo
+            # that, so it judges by the clusters' centres, as the smoothing
+            # does.  Without the merge the strokes that the perceptual intent
+            # keeps left a speckle: motorcycle_left at the default size 3,929
+            # paths and 15.3 % travel, merged 1,795 and 10.7 %.
+            in_cluster = np.searchsorted(in_use, assigned.sp_mix)
+            mix_lab = _cluster_centres(sp.sizes, assigned.targets, in_cluster, in_use.size)
         rule = {
             "render_error": _merge_error(
                 sp,
                 assigned.targets,
-                assigned.candidates_lab[in_use],
+                mix_lab,
                 rendering_intent(opts.intent).structure_weight,
                 assigned.contrast,
             ),
