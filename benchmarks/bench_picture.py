@@ -244,7 +244,9 @@ def bench_photos(names: list[str] | None, overrides: list[str], png: str | None)
         floor = _floor(image, settings_from_dict({"placement": {"width_mm": WIDTH_MM}}))
         print_de = ev.figures["top"]["delta_e"]["mean"]
         fig = ev.figures
-        plan_t = res.plan.stats["times_s"]
+        # The preview prepares the picture (SLIC and the edge split) before the
+        # plan, so those times are the preview's, not the plan's own.
+        plan_t = {**res.plan.stats["times_s"], **res.stats["times_s"]}
         row = {
             "photo": label,
             "kind": kind,

@@ -231,13 +231,17 @@ class ImageParams:
     #: thin stroke gets superpixels of its own instead of being averaged into
     #: its ground (``core.image.edges``).  0: off.
     edge_contrast: float = field(default=15.0, metadata=_rng(0, 1000))
-    #: Regions smaller than this are merged into their longest-border neighbour.
+    #: Regions smaller than this are merged into their longest-border neighbour,
+    #: except a star: a region at least one line square (2 × 2 cells) whose
+    #: contrast stands out from its surround's texture as a short stroke's must,
+    #: printed as a dot.
     min_area_mm2: float = field(default=1.0, metadata=_rng(0, 10000))
     #: Regions from ``min_area_mm2`` up to this are merged too when a neighbour's
     #: mix renders them almost as well as their own (``merge_max_error``): fewer
     #: regions (less travel), the picture's structure kept.  At most
-    #: ``min_area_mm2``: off.  Not in palette mode "distinct" (its mixes are not
-    #: the nearest on purpose).
+    #: ``min_area_mm2``: off.  In palette mode "distinct", whose mixes are not the
+    #: nearest on purpose, a region is judged by its cluster's mean colour
+    #: instead of its mix's.
     merge_area_mm2: float = field(default=30.0, metadata=_rng(0, 10000))
     #: The most such a merge may add to the region's mean colour error (ΔE00 with
     #: lightness weighted 2.5×, against what the superpixels aimed at).

@@ -140,3 +140,29 @@ def test_a_wide_region_with_a_separate_stroke_keeps_its_rings_or_walk(strategy):
     flows = [p.flow for p in tp.layers[0].sections[0].paths if p.flow is not None]
     # The stroke's line is about two lines wide; the square's paths are not.
     assert any(f.mean() > 1.7 for f in flows)
+
+
+@pytest.mark.parametrize("strategy", ["contour", "walk"])
+@pytest.mark.parametrize("shape", [(2, 2), (2, 3), (3, 3)])
+def test_a_dot_one_line_square_prints_in_both_strategies(strategy, shape):
+    # A star the cleanup keeps below its minimum area: 2 × 2 cells is one line
+    # square.  Its smoothed centre line is shorter than a point, which printed
+    # nothing; it is laid as a dash of at least a point.
+    dots = np.zeros((ROWS, COLS), bool)
+    centres = [(20, 20), (50, 70), (80, 110)]
+    for r, c in centres:
+        dots[r : r + shape[0], c : c + shape[1]] = True
+    tp, sim = _simulated(dots, strategy)
+    assert tp.stats["points_excluded"] == 0
+    covered = sim.renders["top"].covered
+    inside = _stroke_on_pixels(dots, covered.shape)
+    lab, n = ndimage.label(inside)
+    for k in range(1, n + 1):
+        assert covered[lab == k].mean() >= 0.5, k
+    mv = sim.moves
+    area_mm2 = float(dots.sum()) * PITCH**2
+    for layer in tp.layers:
+        sel = (mv.e > 0) & (mv.layer == layer.index) & (mv.xy_length > 0)
+        volume = float(mv.e[sel].sum()) * mv.filament_area_mm2
+        # The flow is clipped at FLOW_MAX, twice a line: a dot gets at least half its volume.
+        assert volume / (area_mm2 * layer.height_mm) >= 0.5

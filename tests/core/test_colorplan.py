@@ -66,21 +66,31 @@ def test_six_flat_squares_give_six_regions_of_the_exact_mixes():
     assert sorted(plan.order) == list(range(6))
 
 
-def test_a_speck_is_merged_and_kept_without_cleanup():
+def test_a_speck_under_a_line_square_is_merged_and_one_that_stands_out_stays_as_a_dot():
     mixes = {m.name: m for m in palette_colors(PaletteParams())}
     img = np.empty((40, 40, 3), np.float32)
     img[:] = color.hex_to_rgb(mixes["C"].rgb_hex)
-    img[20:23, 20:23] = color.hex_to_rgb(mixes["M"].rgb_hex)  # 9 cells < 1 mm² = 25 cells
+    img[5:8, 5:6] = color.hex_to_rgb(mixes["M"].rgb_hex)  # 3 cells: under a line square
     image = LoadedImage.from_array(img)
     common = {"superpixel_size_px": 4, "k": 2}
     merged = make_color_plan(image, _settings(placement={"width_mm": 8}, image=common))
     assert [m.name for m in merged.mixes] == ["C"]
-    assert merged.stats["regions_merged"] >= 1
     assert (merged.cells == 0).all()
-    kept = make_color_plan(
-        image, _settings(placement={"width_mm": 8}, image={**common, "min_area_mm2": 0})
-    )
-    assert sorted(m.name for m in kept.mixes) == ["C", "M"]
+    # Specks of 9 cells, under the 1 mm² minimum (25 cells), on a ground without
+    # texture: stars, each a dot of its own, as they stay without the cleanup.
+    # Twelve of them: a mix must hold its switch-ahead (100 cells).
+    dots = [(r, c) for r in (12, 19, 26, 33) for c in (12, 22, 32)]
+    for r, c in dots:
+        img[r : r + 3, c : c + 3] = color.hex_to_rgb(mixes["M"].rgb_hex)
+    image = LoadedImage.from_array(img)
+    for area in (1.0, 0.0):
+        plan = make_color_plan(
+            image, _settings(placement={"width_mm": 8}, image={**common, "min_area_mm2": area})
+        )
+        assert sorted(m.name for m in plan.mixes) == ["C", "M"], area
+        m = [x.name for x in plan.mixes].index("M")
+        for r, c in dots:
+            assert (plan.cells[r : r + 3, c : c + 3] == m).all(), (area, r, c)
 
 
 def test_fully_transparent_image_is_nothing_to_print(tmp_path):

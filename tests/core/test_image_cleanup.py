@@ -230,6 +230,36 @@ def test_plan_merges_noise_at_a_colour_boundary_and_keeps_the_stars():
     assert after.stats["mean_delta_e00"] <= before.stats["mean_delta_e00"] + 0.2
 
 
+def test_stars_smaller_than_the_minimum_area_stay_and_specks_on_a_cluttered_ground_go():
+    # 60 mm wide on 0.2 mm cells: each star a disc of 13 cells (0.5 mm², under
+    # the 1 mm² minimum) on a smooth dark sky; the same specks, as bright, on a
+    # noisy ground, where they are clutter, not stars.
+    img, _ = _night_and_ground()
+    yy, xx = np.mgrid[: img.shape[0], : img.shape[1]]
+    img[:, :150] = (0.08, 0.08, 0.14)
+    stars = [(20, 20), (40, 110), (90, 60), (140, 30), (180, 120), (110, 130)]
+    specks = [(30, 200), (80, 260), (150, 220), (180, 280)]
+    rng = np.random.default_rng(1)
+    img[:, 150:] = np.clip(
+        img[:, 150:] + rng.normal(0, 0.25, (img.shape[0], 150, 1)).astype(np.float32), 0, 1
+    )
+    for r, c in stars + specks:
+        img[(yy - r) ** 2 + (xx - c) ** 2 <= 4] = (1.0, 0.97, 0.85)
+    plan = make_color_plan(
+        LoadedImage.from_array(img), settings_from_dict({"placement": {"width_mm": 60}})
+    )
+    assert plan.grid == (200, 300)
+    light = np.array([m.lab[0] for m in plan.mixes])[plan.cells]
+    sky = np.median(light[:, :150])
+    for r, c in stars:
+        assert light[r - 1 : r + 2, c - 1 : c + 2].max() > sky + 20, (r, c)
+    lab, sizes = _regions(plan.cells)
+    for r, c in stars:
+        assert sizes[lab[r, c]] < 25, (r, c)  # a region below the minimum area
+    kept = [sizes[lab[r, c]] < 25 for r, c in specks]
+    assert not any(kept), kept
+
+
 @pytest.mark.parametrize(
     "field, value", [("merge_area_mm2", -1.0), ("merge_max_error", -0.5), ("merge_max_error", 101)]
 )

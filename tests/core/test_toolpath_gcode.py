@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 from scipy.spatial import cKDTree
+from skimage.measure import label
 
 from harness.plans import CM, PITCH, C, M, Y, plan_from_cells
 from octoprint_impression.core.calibration.job import bed_transform
@@ -153,12 +154,26 @@ def _seams(mv: Moves, layer: int) -> np.ndarray:
 
 @pytest.mark.parametrize(("strategy", "most"), [("contour", 0.3), ("walk", 0.1)])
 def test_seams_do_not_pile_up_through_the_layers(strategy, most):
-    tp, _, _, mv = _write(plan_from_cells(_blobs(seed=8), MIXES), strategy)
+    plan = plan_from_cells(_blobs(seed=8), MIXES)
+    tp, settings, _, mv = _write(plan, strategy)
+    # A region under 1 mm² (the cleanup's minimum area; this plan had none) is
+    # printed as a dot a line or two long, whose ends every layer shares.
+    lab = label(plan.cells.astype(int) + 1, background=0, connectivity=1)
+    small = np.bincount(lab.ravel()) < 25
+    off_x, sign_x, off_y = bed_transform(tp, settings)
+    rows, cols = plan.cells.shape
+
+    def seams(layer: int) -> np.ndarray:
+        xy = _seams(mv, layer)
+        col = np.clip(((xy[:, 0] - off_x) * sign_x / PITCH).astype(int), 0, cols - 1)
+        row = np.clip(((plan.height_mm - (xy[:, 1] - off_y)) / PITCH).astype(int), 0, rows - 1)
+        return xy[~small[lab[row, col]]]
+
     # Where filament is pushed back and where the wipe-retraction begins: the
     # marks that show when every layer repeats them (before: all of them did).
     for layer in (1, 2):
-        below = cKDTree(_seams(mv, layer - 1))
-        d, _ = below.query(_seams(mv, layer))
+        below = cKDTree(seams(layer - 1))
+        d, _ = below.query(seams(layer))
         assert (d <= tp.line_width_mm / 2).mean() <= most
     # Layers of one parity share their paths; odd ones have their own.
     assert tp.layers[2].sections is tp.layers[0].sections

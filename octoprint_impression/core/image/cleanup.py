@@ -46,6 +46,7 @@ from ..colorplan.model import NO_PAINT
 from ..progress import Progress
 
 __all__ = [
+    "DOT_CELLS",
     "MIN_STROKE_LENGTH_MM",
     "RenderError",
     "fold_small_mixes",
@@ -256,6 +257,14 @@ class _Merger:
             ns[dst] = ns.get(dst, 0) + b
         nbr[src] = {}
 
+    def is_star(self, r: int, max_mean_error: float) -> bool:
+        """Whether region ``r``, below the minimum area, stands out as a short thin
+        region must (:meth:`cheapest`): a star smaller than ``image.min_area_mm2``
+        on a smooth sky, which a merge by border length alone would put out."""
+        if self.sums is None or self.structure is None:
+            return False
+        return self.cheapest(r, max_mean_error, short=True) < 0
+
     def cheapest(self, r: int, max_mean_error: float, short: bool = False) -> int:
         """The neighbour whose mix renders ``r`` best, or -1 when that costs too much.
 
@@ -315,6 +324,8 @@ class _Merger:
             # Mean width 2 area / border, length border / 2 (see _Structure.is_stroke).
             short_thin = 2 * area[r] <= THIN_WIDTH_CELLS * border and border < 2 * min_stroke_cells
             if area[r] < min_cells or (short_thin and self.sums is None):
+                if area[r] >= DOT_CELLS and self.is_star(r, max_mean_error):
+                    continue  # a dot of its own: a star on a smooth sky
                 t = max(nbr[r].items(), key=lambda kv: (kv[1], area[kv[0]], -kv[0]))[0]
             elif self.sums is None:
                 continue  # without the picture only the minimum area and length apply
@@ -340,6 +351,11 @@ class _Merger:
         return merged
 
 
+#: The smallest region a star keeps (cells): a dot one line wide, 2 × 2 cells.
+#: Below ``image.min_area_mm2`` a region otherwise joins its longest-border
+#: neighbour; a star smaller than that (most of a star field printed 100 mm
+#: wide) would be put out.
+DOT_CELLS = 4
 #: The widest region (mean width, cells) whose merge weighs the contrast it
 #: takes: 8 cells, four lines.  A stroke up to that is seen by its border; a
 #: wider region by its colour, which the error term already weighs.

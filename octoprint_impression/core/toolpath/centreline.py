@@ -211,9 +211,10 @@ def _path(
         width = ndimage.gaussian_filter1d(width, SMOOTH_PIXELS, mode="nearest")
         pts = ndimage.gaussian_filter1d(pts, SMOOTH_PIXELS, axis=0, mode="nearest")
         pts, width = _extend_ends(pts, cells, width)
-    else:
-        # A single skeleton pixel: a short line along the region's long axis.
-        pts, width = _dash(cells), np.full(2, max(float(count[0]), 1.0) / 2)
+    if len(ln) < 2 or np.hypot(*np.diff(pts, axis=0).T).sum() < point_cells:
+        # A single skeleton pixel, or a speck whose smoothed line is shorter than
+        # a point: a short line along the region's long axis.
+        pts, width = _dash(cells, point_cells), np.full(2, max(float(count.max()), 1.0) / 2)
     seg = np.hypot(*np.diff(pts, axis=0).T)
     keep = np.concatenate(([True], seg > 1e-6))
     pts, width = pts[keep], width[keep]
@@ -277,14 +278,22 @@ def _extend_ends(
     return np.concatenate(out), np.concatenate(wout)
 
 
-def _dash(cells: np.ndarray) -> np.ndarray:
-    """A speck's line: through its centroid, along its long axis."""
+def _dash(cells: np.ndarray, point_cells: float) -> np.ndarray:
+    """A speck's line: through its centroid, along its long axis, at least a line long.
+
+    A speck one line square (a star smaller than the cleanup's minimum area)
+    has no length of its own.  A dash a line width long (two cells), and at
+    least one point, lays its dot (the planner scales the flow to its cells'
+    area): a line of no length printed nothing, and one shorter than a line
+    is dropped as too short for its retraction (``planner._too_short``).
+    """
     c = cells.mean(axis=0)
     if len(cells) < 2:
         return np.stack([c, c])
     u, s, vt = np.linalg.svd(cells - c, full_matrices=False)
     half = float(np.abs((cells - c) @ vt[0]).max()) + 0.5 - 1.0
-    return np.stack([c - vt[0] * max(half, 0.0), c + vt[0] * max(half, 0.0)])
+    half = max(half, max(point_cells, 2.0) / 2)
+    return np.stack([c - vt[0] * half, c + vt[0] * half])
 
 
 def _polylines(skel: np.ndarray) -> list[np.ndarray]:
