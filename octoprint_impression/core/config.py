@@ -231,8 +231,9 @@ class ImageParams:
     #: thin stroke gets superpixels of its own instead of being averaged into
     #: its ground (``core.image.edges``).  0: off.
     edge_contrast: float = field(default=15.0, metadata=_rng(0, 1000))
-    #: Regions smaller than this are merged into their longest-border neighbour,
-    #: except a star: a region at least one line square (2 × 2 cells) whose
+    #: Regions smaller than this are merged into their longest-border neighbour.
+    #: With the perceptual intent and the look-alike merge on (the defaults), a
+    #: star stays: a region of at least a line square's area (4 cells) whose
     #: contrast stands out from its surround's texture as a short stroke's must,
     #: printed as a dot.
     min_area_mm2: float = field(default=1.0, metadata=_rng(0, 10000))

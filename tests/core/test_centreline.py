@@ -164,5 +164,5 @@ def test_a_dot_one_line_square_prints_in_both_strategies(strategy, shape):
     for layer in tp.layers:
         sel = (mv.e > 0) & (mv.layer == layer.index) & (mv.xy_length > 0)
         volume = float(mv.e[sel].sum()) * mv.filament_area_mm2
-        # The flow is clipped at FLOW_MAX, twice a line: a dot gets at least half its volume.
+        # The flow is clipped at FLOW_MAX (2.2 lines): a dot gets at least half its volume.
         assert volume / (area_mm2 * layer.height_mm) >= 0.5

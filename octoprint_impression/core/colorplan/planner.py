@@ -435,8 +435,10 @@ def _cleanup(
             # that, so it judges by the clusters' centres, as the smoothing
             # does.  Without the merge the strokes that the perceptual intent
             # keeps left a speckle: motorcycle_left at the default size 3,929
-            # paths and 15.3 % travel, merged 1,795 and 10.7 %.
+            # paths and 15.3 % travel (contour), merged 1,795 and 11.1 %.
             in_cluster = np.searchsorted(in_use, assigned.sp_mix)
+            # Every superpixel paints a cell, so every mix given is in use.
+            assert np.array_equal(in_use[in_cluster], assigned.sp_mix)
             mix_lab = _cluster_centres(sp.sizes, assigned.targets, in_cluster, in_use.size)
         rule = {
             "render_error": _merge_error(

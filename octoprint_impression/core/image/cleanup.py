@@ -351,7 +351,8 @@ class _Merger:
         return merged
 
 
-#: The smallest region a star keeps (cells): a dot one line wide, 2 × 2 cells.
+#: The smallest region a star keeps (cells): a line square's area, 2 × 2 cells
+#: (a thinner region of as many cells is a strand, which ``remove_strands`` takes).
 #: Below ``image.min_area_mm2`` a region otherwise joins its longest-border
 #: neighbour; a star smaller than that (most of a star field printed 100 mm
 #: wide) would be put out.

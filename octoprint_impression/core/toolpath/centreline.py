@@ -279,7 +279,8 @@ def _extend_ends(
 
 
 def _dash(cells: np.ndarray, point_cells: float) -> np.ndarray:
-    """A speck's line: through its centroid, along its long axis, at least a line long.
+    """A speck's line: through its centroid, along its long axis, at least a line long
+    (a single cell, never kept by the cleanup, gets none).
 
     A speck one line square (a star smaller than the cleanup's minimum area)
     has no length of its own.  A dash a line width long (two cells), and at
