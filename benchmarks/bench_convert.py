@@ -57,7 +57,7 @@ from octoprint_impression.core import color
 from octoprint_impression.core.image.segment import superpixels
 rgb = numpy.asarray(Image.open(sys.argv[1]).convert("RGB"), dtype=numpy.float32) / 255
 lab = color.srgb_to_lab(rgb)
-sp = superpixels(lab, numpy.ones(lab.shape[:2], bool), size_px=23.0, compactness=10.0)
+sp = superpixels(lab, numpy.ones(lab.shape[:2], bool), size_px=23.0, compactness=10.0, bands=False)
 print(sp.count)
 """
 

@@ -414,7 +414,7 @@ def _slic_seconds(repeat: int) -> float:
 
     def once() -> float:
         t0 = time.perf_counter()
-        segment.superpixels(lab, paint, size_px=23, compactness=10)
+        segment.superpixels(lab, paint, size_px=23, compactness=10, bands=False)
         return time.perf_counter() - t0
 
     return median([once() for _ in range(repeat)])

@@ -106,7 +106,7 @@ from octoprint_impression.core import color
 from octoprint_impression.core.image.segment import superpixels
 rgb = numpy.asarray(Image.open(sys.argv[1]).convert("RGB"), dtype=numpy.float32) / 255
 lab = color.srgb_to_lab(rgb)
-sp = superpixels(lab, numpy.ones(lab.shape[:2], bool), size_px=23.0, compactness=10.0)
+sp = superpixels(lab, numpy.ones(lab.shape[:2], bool), size_px=23.0, compactness=10.0, bands=False)
 print(sp.count)
 """
 
@@ -517,7 +517,7 @@ def bench_suggest(repeat: int, quick: bool) -> None:
         paint = prepared.image8.index >= 0
         slic_s, _ = _timed_call(
             lambda lab=lab, paint=paint: segment.superpixels(
-                lab, paint, size_px=23.0, compactness=10.0
+                lab, paint, size_px=23.0, compactness=10.0, bands=False
             ),
             repeat,
         )
@@ -618,7 +618,9 @@ def slic_with(
     import cv2
 
     if method == "skimage":
-        return segment.superpixels(lab, paint, size_px=size_px, compactness=compactness)
+        return segment.superpixels(
+            lab, paint, size_px=size_px, compactness=compactness, bands=False
+        )
     algo = cv2.ximgproc.SLICO if method == "cv2-slico" else cv2.ximgproc.SLIC
     region = max(2, round(float(np.sqrt(size_px))))
     engine = cv2.ximgproc.createSuperpixelSLIC(

@@ -11,7 +11,8 @@ asks): the seconds from the request to each part of the progressive preview
 (colour plan, toolpaths, G-code figures, the other intent's plan, predicted
 print, done) and the pipeline's own stage times (``times_s`` of the result).
 The baseline, measured in the same run on the same grid, is one SLIC pass
-(:func:`core.image.segment.superpixels` on the resampled picture) in this
+(:func:`core.image.segment.superpixels` on the resampled picture, in one SLIC
+call on one core: the plan's own SLIC runs in bands on every core) in this
 process, at the worker's priority (``nice`` 10) so that both share the machine
 alike.  Medians of ``--repeat`` runs; each run is a new image for the worker
 (the preview cache is the plugin's, not the worker's, so nothing is cached).
@@ -62,6 +63,7 @@ def slic_pass_s(path: str, repeat: int) -> tuple[float, float, tuple[int, int]]:
             paint,
             size_px=settings.image.superpixel_size_px,
             compactness=settings.image.compactness,
+            bands=False,  # one SLIC call on one core: the plan's own runs in bands
         )
         times.append(time.perf_counter() - t0)
         cpu.append(time.process_time() - c0)

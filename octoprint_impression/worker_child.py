@@ -37,14 +37,14 @@ def _child_return_free_memory() -> None:
     objects) is then frozen out of the collector's sight until the next idle
     moment: a full collection of it in the middle of a preview cost 60 ms.
     """
-    import ctypes
     import gc
+
+    from .core.memory import return_free_memory
 
     gc.unfreeze()
     gc.collect()
     gc.freeze()
-    with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    return_free_memory()
 
 
 def _child_serve(request: dict[str, Any], cancelled: threading.Event, send: Any) -> dict[str, Any]:

@@ -12,6 +12,8 @@ everything after the segmentation.
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -19,6 +21,7 @@ import numpy as np
 from scipy import sparse
 from skimage.segmentation import slic
 
+from ..memory import return_free_memory
 from .smooth import border_matrix
 
 __all__ = ["Superpixels", "superpixels", "superpixels_from_labels"]
@@ -69,6 +72,57 @@ def _compact_labels(raw: np.ndarray, paint: np.ndarray) -> np.ndarray:
     return out.reshape(raw.shape)
 
 
+#: Rows of grid per band that SLIC segments on its own.  scikit-image's SLIC
+#: lets go of the GIL, so the bands run side by side, one thread each, up to
+#: the machine's cores: the default painting's 600-row grid is four bands (a
+#: Raspberry Pi's four cores), a 200 mm square's 1,000 rows six.  The bands are set by the grid, never by
+#: the machine, so a picture gets the same superpixels on one core as on four.
+#: A grid under twice this many rows is one band, as before.  A band's edge is
+#: a superpixel border (a straight one; the smoothing and the merge join what
+#: it cuts wherever one mix renders both sides).
+SLIC_BAND_ROWS = 150
+
+
+def _slic_in_bands(
+    lab32: np.ndarray, n_segments: int, compactness: float, span: float, bands: bool = True
+) -> np.ndarray:
+    """SLIC labels of ``lab32``, band by band of :data:`SLIC_BAND_ROWS` rows or more.
+
+    Each band gets its share of ``n_segments`` by rows, and its compactness on
+    the CIELAB scale of its own value range (SLIC rescales each input to 0..1;
+    ``span`` is the whole grid's, which a single band uses).  Labels are
+    numbered on from the band above; a band's edge is a superpixel border.
+    """
+    rows = lab32.shape[0]
+    n_bands = max(1, rows // SLIC_BAND_ROWS) if bands else 1
+    edges = np.linspace(0, rows, n_bands + 1).round().astype(int)
+
+    def band(k: int) -> np.ndarray:
+        part = lab32[edges[k] : edges[k + 1]]
+        part_span = span if n_bands == 1 else float(part.max() - part.min()) or 1.0
+        share = (edges[k + 1] - edges[k]) / rows
+        return slic(
+            part,
+            n_segments=max(1, round(n_segments * share)),
+            compactness=compactness / part_span,
+            convert2lab=False,
+            enforce_connectivity=True,
+            channel_axis=-1,
+            start_label=0,
+        )
+
+    if n_bands == 1:
+        return band(0)
+    out = np.empty(lab32.shape[:2], np.int32)
+    with ThreadPoolExecutor(min(n_bands, os.cpu_count() or 1)) as pool:
+        offset = 0
+        for k, part in enumerate(pool.map(band, range(n_bands))):
+            out[edges[k] : edges[k + 1]] = part + offset
+            offset += int(part.max()) + 1
+    return_free_memory()  # what the threads' own heaps kept (peak memory)
+    return out
+
+
 def superpixels(
     lab: np.ndarray,
     paint: np.ndarray,
@@ -76,6 +130,7 @@ def superpixels(
     size_px: float,
     compactness: float,
     edge_contrast: float = 0.0,
+    bands: bool = True,
 ) -> Superpixels:
     """Group the grid's cells into SLIC superpixels of about ``size_px`` cells.
 
@@ -98,6 +153,10 @@ def superpixels(
         Superpixels holding two colours at least this far apart are cut along
         their edge at cell resolution (:func:`~.edges.split_across_edges`), so
         a thin stroke is not averaged into its ground; 0: SLIC's as they are.
+    bands
+        Segment a grid of many rows in bands side by side
+        (:data:`SLIC_BAND_ROWS`); False: one SLIC call over the whole grid on
+        one core, the reference pass the benchmarks time the plan against.
 
     Returns
     -------
@@ -126,15 +185,7 @@ def superpixels(
         )
         lab32 = lab32[nearest[0], nearest[1]]
         n_segments = max(1, round(n_segments * paint.size / painted))
-    raw = slic(
-        lab32,
-        n_segments=n_segments,
-        compactness=compactness / span,
-        convert2lab=False,
-        enforce_connectivity=True,
-        channel_axis=-1,
-        start_label=0,
-    )
+    raw = _slic_in_bands(lab32, n_segments, compactness, span, bands)
     if masked:
         from skimage.measure import label as connected
 

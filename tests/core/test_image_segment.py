@@ -1,0 +1,80 @@
+"""SLIC superpixels in bands: the same on any number of cores, as good as one pass."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import skimage.data
+
+from octoprint_impression.core import color
+from octoprint_impression.core.colorplan.planner import make_color_plan
+from octoprint_impression.core.config import settings_from_dict
+from octoprint_impression.core.image import segment
+from octoprint_impression.core.image.io import LoadedImage
+
+
+def _lab(rows: int, cols: int) -> np.ndarray:
+    rgb = skimage.data.coffee().astype(np.float32) / 255
+    r = np.linspace(0, rgb.shape[0] - 1, rows).astype(int)
+    c = np.linspace(0, rgb.shape[1] - 1, cols).astype(int)
+    return color.srgb_to_lab(rgb[r][:, c])
+
+
+def _segment(lab: np.ndarray, **kw) -> segment.Superpixels:
+    paint = np.ones(lab.shape[:2], bool)
+    return segment.superpixels(lab, paint, size_px=23.0, compactness=10.0, **kw)
+
+
+def test_a_grid_of_many_rows_gets_the_same_superpixels_on_one_core_as_on_many(monkeypatch):
+    lab = _lab(3 * segment.SLIC_BAND_ROWS + 40, 200)  # three bands: 1, 2 or 3 threads
+    results = []
+    for cores in (1, 2, 3):
+        monkeypatch.setattr(segment.os, "cpu_count", lambda cores=cores: cores)
+        results.append(_segment(lab).labels)
+    for labels in results[1:]:
+        assert np.array_equal(labels, results[0])
+
+
+def test_a_grid_under_two_bands_is_one_slic_pass_as_before():
+    lab = _lab(2 * segment.SLIC_BAND_ROWS - 1, 200)
+    assert np.array_equal(_segment(lab).labels, _segment(lab, bands=False).labels)
+
+
+def test_bands_number_the_superpixels_on_and_keep_their_size():
+    lab = _lab(3 * segment.SLIC_BAND_ROWS, 240)
+    banded, one = _segment(lab), _segment(lab, bands=False)
+    labels = banded.labels
+    assert labels.min() == 0 and labels.max() == banded.count - 1
+    assert set(np.unique(labels)) == set(range(banded.count))
+    # No superpixel lies in two bands, and the count is the one pass's within 2 %.
+    for k in (1, 2):
+        seam = k * segment.SLIC_BAND_ROWS
+        assert not set(np.unique(labels[seam - 1])) & set(np.unique(labels[seam]))
+    assert banded.count == pytest.approx(one.count, rel=0.02)
+
+
+def test_a_photograph_planned_in_bands_is_as_faithful_as_in_one_pass(monkeypatch):
+    image = LoadedImage.from_array(skimage.data.coffee().astype(np.float32) / 255)
+    settings = settings_from_dict({})  # the default size: a 900 × 600 grid, two bands
+    banded = make_color_plan(image, settings)
+    assert banded.grid[0] >= 2 * segment.SLIC_BAND_ROWS
+    real = segment.superpixels
+    monkeypatch.setattr(
+        "octoprint_impression.core.colorplan.planner.superpixels",
+        lambda *a, **kw: real(*a, **{**kw, "bands": False}),
+    )
+    one = make_color_plan(image, settings)
+    assert banded.stats["mean_delta_e00"] <= one.stats["mean_delta_e00"] * 1.01
+    assert len(banded.mixes) == len(one.mixes)
+
+
+def test_bands_segment_only_the_painted_cells_of_a_picture_with_a_transparent_part():
+    lab = _lab(2 * segment.SLIC_BAND_ROWS + 100, 120)
+    paint = np.ones(lab.shape[:2], bool)
+    paint[: segment.SLIC_BAND_ROWS + 50] = False  # the first band and part of the second
+    paint[:, :10] = False
+    banded = segment.superpixels(lab, paint, size_px=23.0, compactness=10.0)
+    one = segment.superpixels(lab, paint, size_px=23.0, compactness=10.0, bands=False)
+    assert (banded.labels[~paint] == -1).all() and (banded.labels[paint] >= 0).all()
+    assert banded.sizes.sum() == paint.sum()
+    assert banded.count == pytest.approx(one.count, rel=0.03)
