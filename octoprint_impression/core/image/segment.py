@@ -74,13 +74,15 @@ def _compact_labels(raw: np.ndarray, paint: np.ndarray) -> np.ndarray:
 
 #: Rows of grid per band that SLIC segments on its own.  scikit-image's SLIC
 #: lets go of the GIL, so the bands run side by side, one thread each, up to
-#: the machine's cores: the default painting's 600-row grid is four bands (a
-#: Raspberry Pi's four cores), a 200 mm square's 1,000 rows six.  The bands are set by the grid, never by
+#: the machine's cores: the default painting's 600-row grid is two bands, a
+#: 200 mm square's 1,000 rows three.  (Bands of 150 rows, four on the default
+#: grid, left the motorcycle photograph's walk at 12.2 % travel against 11.7 %,
+#: and every photograph measured had more.)  The bands are set by the grid, never by
 #: the machine, so a picture gets the same superpixels on one core as on four.
 #: A grid under twice this many rows is one band, as before.  A band's edge is
 #: a superpixel border (a straight one; the smoothing and the merge join what
 #: it cuts wherever one mix renders both sides).
-SLIC_BAND_ROWS = 150
+SLIC_BAND_ROWS = 300
 
 
 def _slic_in_bands(
