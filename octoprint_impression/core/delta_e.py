@@ -12,9 +12,18 @@ of *T* from one sine and cosine of the mean hue, and chunks small enough for
 their temporaries to stay in the cache.  It agrees with colour-science to
 about 1e-12 ΔE00 (``tests/core/test_delta_e.py`` checks it on Sharma's test
 pairs and on random colours), about a tenth of the cost.
+
+A call of a few pairs (the cleanup's merge costs: a region against its two or
+three neighbours, a thousand times a plan) is dominated by numpy's cost per
+operation, about 0.2 ms for the fifty operations; those are computed pair by
+pair in floats (:func:`_pair`), the same formula, a tenth of that.
 """
 
 from __future__ import annotations
+
+import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -103,6 +112,59 @@ def _chunk(lab1: np.ndarray, lab2: np.ndarray) -> np.ndarray:
     return np.sqrt(dl * dl + dc * dc + d_big_h * d_big_h + r_t * dc * d_big_h)
 
 
+#: From this many pairs on, a call's blocks run on every core (measured: a
+#: superpixels × candidates matrix of 1.5 million pairs 0.24 -> 0.15 s on two).
+_THREADED_PAIRS = 8 * _CHUNK
+#: Up to this many pairs a call is computed pair by pair in floats (:func:`_pair`).
+_FEW_PAIRS = 16
+
+
+def _pair(l1: float, a1: float, b1: float, l2: float, a2: float, b2: float) -> float:
+    """ΔE00 of one pair in Python floats: :func:`_chunk`'s formula, step for step."""
+    c_bar = (math.sqrt(a1 * a1 + b1 * b1) + math.sqrt(a2 * a2 + b2 * b2)) * 0.5
+    c7 = c_bar**7
+    g1 = 1.5 - 0.5 * math.sqrt(c7 / (c7 + _POW25_7))
+    a1p, a2p = g1 * a1, g1 * a2
+    c1p, c2p = math.sqrt(a1p * a1p + b1 * b1), math.sqrt(a2p * a2p + b2 * b2)
+    h1, h2 = math.atan2(b1, a1p), math.atan2(b2, a2p)
+    h1 = h1 + _TWO_PI if h1 < 0 else h1
+    h2 = h2 + _TWO_PI if h2 < 0 else h2
+    h1 = h1 - _TWO_PI if h1 >= _TWO_PI else h1
+    h2 = h2 - _TWO_PI if h2 >= _TWO_PI else h2
+    c12 = c1p * c2p
+    dh = h2 - h1
+    if dh > math.pi:
+        dh -= _TWO_PI
+    elif dh < -math.pi:
+        dh += _TWO_PI
+    h_sum = h1 + h2
+    if c12 == 0:
+        dh, h_bar = 0.0, h_sum
+    else:
+        h_bar = h_sum
+        if abs(h1 - h2) > math.pi:
+            h_bar += _TWO_PI if h_sum < _TWO_PI else -_TWO_PI
+        h_bar *= 0.5
+    d_big_h = 2.0 * math.sqrt(c12) * math.sin(dh * 0.5)
+    t = (
+        1.0
+        - 0.17 * math.cos(h_bar - 30 * _DEG)
+        + 0.24 * math.cos(2 * h_bar)
+        + 0.32 * math.cos(3 * h_bar + 6 * _DEG)
+        - 0.20 * math.cos(4 * h_bar - 63 * _DEG)
+    )
+    x = (h_bar * (1.0 / _DEG) - 275.0) * (1.0 / 25.0)
+    d_theta = (30.0 * _DEG) * math.exp(-(x * x))
+    c_bar_p = (c1p + c2p) * 0.5
+    c7p = c_bar_p**7
+    r_t = -math.sin(2.0 * d_theta) * 2.0 * math.sqrt(c7p / (c7p + _POW25_7))
+    l50 = ((l1 + l2) * 0.5 - 50.0) ** 2
+    dl = (l2 - l1) / (1.0 + 0.015 * l50 / math.sqrt(20.0 + l50))
+    dc = (c2p - c1p) / (1.0 + 0.045 * c_bar_p)
+    d_big_h /= 1.0 + 0.015 * c_bar_p * t
+    return math.sqrt(dl * dl + dc * dc + d_big_h * d_big_h + r_t * dc * d_big_h)
+
+
 def ciede2000(lab1: np.ndarray, lab2: np.ndarray) -> np.ndarray:
     """CIEDE2000 colour difference (k_L = k_C = k_H = 1) of CIELAB arrays.
 
@@ -117,8 +179,15 @@ def ciede2000(lab1: np.ndarray, lab2: np.ndarray) -> np.ndarray:
     numpy.ndarray
         ΔE00, float64, the broadcast shape without the last axis.
     """
-    a = _with_chroma(np.asarray(lab1, dtype=np.float64))
-    b = _with_chroma(np.asarray(lab2, dtype=np.float64))
+    lab1 = np.asarray(lab1, dtype=np.float64)
+    lab2 = np.asarray(lab2, dtype=np.float64)
+    shape = np.broadcast_shapes(lab1.shape, lab2.shape)
+    if math.prod(shape[:-1]) <= _FEW_PAIRS:
+        p1 = np.broadcast_to(lab1, shape).reshape(-1, 3).tolist()
+        p2 = np.broadcast_to(lab2, shape).reshape(-1, 3).tolist()
+        few = [_pair(*u, *v) for u, v in zip(p1, p2)]
+        return np.array(few, dtype=np.float64).reshape(shape[:-1])
+    a, b = _with_chroma(lab1), _with_chroma(lab2)
     shape = np.broadcast_shapes(a.shape, b.shape)
     a, b = np.broadcast_to(a, shape), np.broadcast_to(b, shape)
     if len(shape) == 1:
@@ -128,7 +197,8 @@ def ciede2000(lab1: np.ndarray, lab2: np.ndarray) -> np.ndarray:
     # is copied out one block at a time, never as the whole matrix.
     per_row = int(np.prod(shape[1:-1]))
     rows = max(1, _CHUNK // max(per_row, 1))
-    for r0 in range(0, shape[0], rows):
+
+    def block(r0: int) -> None:
         block_a = a[r0 : r0 + rows].reshape(-1, 4)
         block_b = b[r0 : r0 + rows].reshape(-1, 4)
         flat = out[r0 : r0 + rows].reshape(-1)
@@ -136,4 +206,14 @@ def ciede2000(lab1: np.ndarray, lab2: np.ndarray) -> np.ndarray:
             stop = start + _CHUNK
             flat[start:stop] = _chunk(block_a[start:stop], block_b[start:stop])
         out[r0 : r0 + rows] = flat.reshape(out[r0 : r0 + rows].shape)
+
+    starts = range(0, shape[0], rows)
+    workers = min(os.cpu_count() or 1, len(starts))
+    if out.size < _THREADED_PAIRS or workers < 2:
+        for r0 in starts:
+            block(r0)
+    else:
+        with ThreadPoolExecutor(workers) as pool:
+            for _ in pool.map(block, starts):
+                pass  # raises what a block raised
     return out

@@ -56,3 +56,18 @@ def test_matrix_broadcast_matches_pairs() -> None:
     expected = colour.difference.delta_E_CIE2000(samples[rows.ravel()], mixes[cols.ravel()])
     np.testing.assert_allclose(matrix.ravel(), expected, rtol=0, atol=1e-9)
     assert delta_e00(mixes[0], mixes[1]).shape == ()
+
+
+def test_a_few_pairs_at_a_time_agree_with_colour_science() -> None:
+    """The merge's small calls (a region against two or three neighbours) take
+    another path through the formula: the same values, special cases included."""
+    a, b = _awkward_colours(3_000, 5), _awkward_colours(3_000, 6)[::-1]
+    expected = colour.difference.delta_E_CIE2000(a, b)
+    few = np.concatenate([delta_e00(a[i : i + 3], b[i : i + 3]) for i in range(0, 3_000, 3)])
+    np.testing.assert_allclose(few, expected, rtol=0, atol=1e-9)
+    # One colour against its neighbours, broadcast, as the merge asks.
+    row = delta_e00(a[0][None, :], b[:5])
+    assert row.shape == (5,)
+    np.testing.assert_allclose(
+        row, colour.difference.delta_E_CIE2000(np.repeat(a[:1], 5, 0), b[:5]), rtol=0, atol=1e-9
+    )
