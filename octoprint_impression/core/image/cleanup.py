@@ -385,9 +385,9 @@ class _Structure:
         self, render_error: RenderError, colour_sums: np.ndarray, min_length: int = 0
     ) -> None:
         from .mapping import distance
-        from .smooth import lost_contrast
+        from .smooth import STRUCTURE_FLOOR, TEXTURE_FACTOR
 
-        self.lost = lost_contrast
+        self.floor, self.texture_factor = STRUCTURE_FLOOR, TEXTURE_FACTOR
 
         assert render_error.mix_lab is not None
         self.distance = distance
@@ -396,7 +396,8 @@ class _Structure:
         self.lw = render_error.lightness_weight
         self.weight = render_error.structure_weight
         mixes = np.asarray(render_error.mix_lab, float)
-        self.printed = distance(mixes[:, None, :], mixes[None, :, :], self.lw)
+        # Nested lists: :meth:`cost` reads a few values at a time, in floats.
+        self.printed = distance(mixes[:, None, :], mixes[None, :, :], self.lw).tolist()
 
     def is_stroke(self, area: int, borders: dict[int, int]) -> bool:
         """Whether a region is a stroke, seen by its border rather than its cells.
@@ -429,15 +430,21 @@ class _Structure:
         others = list(borders)
         if not others:
             return 0.0
+        # A region has two or three neighbours: numpy's cost per operation
+        # would be most of the merge's time, so past the means this is floats
+        # (:func:`~.smooth.lost_contrast`'s formula).
         mine = self.colour_sums[r] / max(area_l[r], 1)
         theirs = self.colour_sums[others] / np.maximum([area_l[s] for s in others], 1)[:, None]
-        picture = self.distance(mine[None, :3], theirs[:, :3], self.lw)
-        level = texture_scale * np.minimum(mine[3], theirs[:, 3])
-        nb_mix = [mix_l[s] for s in others]
-        before = self.lost(picture, self.printed[mix_l[r], nb_mix], level)
-        after = self.lost(picture, self.printed[new_mix, nb_mix], level)
-        length = np.array([borders[s] for s in others], float)
-        return float(self.weight * (length * (after - before)).sum())
+        picture = self.distance(mine[None, :3], theirs[:, :3], self.lw).tolist()
+        own_texture = float(mine[3])
+        was, now = self.printed[mix_l[r]], self.printed[new_mix]
+        total = 0.0
+        for s, seen, texture in zip(others, picture, theirs[:, 3].tolist()):
+            floor = self.floor + self.texture_factor * (texture_scale * min(own_texture, texture))
+            before = max(seen - floor - was[mix_l[s]], 0.0)
+            after = max(seen - floor - now[mix_l[s]], 0.0)
+            total += borders[s] * (after - before)
+        return self.weight * total
 
 
 def mixes_present(cells: np.ndarray) -> np.ndarray:
