@@ -43,11 +43,10 @@ class EntryGrid:
         self._cols = cols
         self._blocks = (-(-rows // BLOCK_CELLS), -(-cols // BLOCK_CELLS))
         self._count = np.zeros(self._blocks, np.int64)
-        top = np.arange(self._blocks[0]) * BLOCK_CELLS
-        left = np.arange(self._blocks[1]) * BLOCK_CELLS
-        # Each block's first and last row and column, per block of the flat count.
-        self._r0 = np.repeat(top, self._blocks[1]).astype(float)
-        self._c0 = np.tile(left, self._blocks[0]).astype(float)
+        # Each block row's first and last row, each block column's first and
+        # last column: a block's least distance to a point is separable.
+        self._r0 = np.arange(self._blocks[0]) * float(BLOCK_CELLS)
+        self._c0 = np.arange(self._blocks[1]) * float(BLOCK_CELLS)
         self._r1 = np.minimum(self._r0 + BLOCK_CELLS - 1, rows - 1)
         self._c1 = np.minimum(self._c0 + BLOCK_CELLS - 1, cols - 1)
 
@@ -73,7 +72,8 @@ class EntryGrid:
 
     def _scan(self, b: int, p0: float, p1: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Labelled cells of block ``b`` and their squared distances to ``(p0, p1)``."""
-        r0, c0 = int(self._r0[b]), int(self._c0[b])
+        br, bc = divmod(b, self._blocks[1])
+        r0, c0 = br * BLOCK_CELLS, bc * BLOCK_CELLS
         rr, cc = np.nonzero(self.labels[r0 : r0 + BLOCK_CELLS, c0 : c0 + BLOCK_CELLS] >= 0)
         rr, cc = rr + r0, cc + c0
         return rr, cc, (rr - p0) ** 2 + (cc - p1) ** 2
@@ -83,20 +83,25 @@ class EntryGrid:
 
         ``None`` when no cell is labelled.
         """
-        occupied = np.flatnonzero(self._count.ravel() > 0)
-        if occupied.size == 0:
-            return None
         p0, p1 = float(pos[0]), float(pos[1])
-        dr = np.maximum(np.maximum(self._r0[occupied] - p0, p0 - self._r1[occupied]), 0.0)
-        dc = np.maximum(np.maximum(self._c0[occupied] - p1, p1 - self._c1[occupied]), 0.0)
-        bound = dr * dr + dc * dc  # no cell of a block is nearer than this
+        dr = np.maximum(np.maximum(self._r0 - p0, p0 - self._r1), 0.0)
+        dc = np.maximum(np.maximum(self._c0 - p1, p1 - self._c1), 0.0)
+        # No cell of a block is nearer than this; empty blocks never count.
+        bound = np.add.outer(dr * dr, dc * dc).ravel()
+        bound[self._count.ravel() == 0] = np.inf
         first = int(np.argmin(bound))
-        found = [self._scan(int(occupied[first]), p0, p1)]
-        best = float(found[0][2].min())
+        if bound[first] == np.inf:
+            return None
+        rr, cc, d2 = self._scan(first, p0, p1)
+        best = float(d2.min())
         # Every other block that may hold a cell as near (ties included).
-        for j in np.flatnonzero(bound <= best).tolist():
-            if j != first:
-                found.append(self._scan(int(occupied[j]), p0, p1))
+        others = np.flatnonzero(bound <= best).tolist()
+        if others == [first]:
+            # One block: its cells are in row-major order, so the first of
+            # the nearest is the first in the grid's order too.
+            k = int(np.argmin(d2))
+            return (int(rr[k]), int(cc[k])), float(np.sqrt(d2[k]))
+        found = [(rr, cc, d2)] + [self._scan(j, p0, p1) for j in others if j != first]
         rr = np.concatenate([f[0] for f in found])
         cc = np.concatenate([f[1] for f in found])
         d2 = np.concatenate([f[2] for f in found])

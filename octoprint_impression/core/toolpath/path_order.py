@@ -308,6 +308,11 @@ def _two_opt(
         return order, rev, starts, ends
     budget = 4 * n if max_moves is None else max_moves
 
+    def jumps() -> np.ndarray:
+        # The tour's jumps end[i] → start[i + 1], then 0 after the last item.
+        return np.append(np.hypot(*(starts[1:] - ends[:-1]).T), 0.0)
+
+    jump = jumps()  # changes only with a reversal: not made again per position
     improved = True
     while improved and budget > 0:
         improved = False
@@ -315,26 +320,20 @@ def _two_opt(
             # Reverse a..b for every b > a: new jumps end[a-1]→end[b] and
             # start[a]→start[b+1] replace end[a-1]→start[a] and end[b]→start[b+1].
             before_pt = pos if a == 0 else ends[a - 1]
-            b = np.arange(a + 1, n)
-            eb = ends[b]
-            has_next = b + 1 < n
-            nxt = starts[np.minimum(b + 1, n - 1)]
-            d_new = np.hypot(*(eb - before_pt).T) + np.where(
-                has_next, np.hypot(*(nxt - starts[a]).T), 0.0
-            )
-            d_old = np.hypot(*(starts[a] - before_pt)) + np.where(
-                has_next, np.hypot(*(nxt - eb).T), 0.0
-            )
+            d_new = np.hypot(*(ends[a + 1 :] - before_pt).T)
+            d_new[:-1] += np.hypot(*(starts[a + 2 :] - starts[a]).T)
+            d_old = np.hypot(*(starts[a] - before_pt)) + jump[a + 1 :]
             gain = d_old - d_new
             j = int(np.argmax(gain))
             if gain[j] <= 1e-9:
                 continue
-            sl = slice(a, int(b[j]) + 1)
+            sl = slice(a, a + 2 + j)
             order[sl] = order[sl][::-1]
             rev[sl] = ~rev[sl][::-1]
             s_new = ends[sl][::-1].copy()
             ends[sl] = starts[sl][::-1]
             starts[sl] = s_new
+            jump = jumps()
             improved = True
             budget -= 1
             if budget <= 0:
@@ -360,11 +359,16 @@ def _or_opt_frame(
     _, near_end = cKDTree(ends).query(starts, k=n_near)
     _, near_start = cKDTree(starts).query(ends, k=n_near)
 
+    # Python floats: this is called a few hundred thousand times on a
+    # photograph, and a numpy row costs more to take than the hypot.
+    sx, sy = starts[:, 0].tolist(), starts[:, 1].tolist()
+    ex, ey = ends[:, 0].tolist(), ends[:, 1].tolist()
+    hypot = np.hypot  # numpy's, not math's: the same bits as the vector code's
+
     def dist(a: int, b: int) -> float:
         if a < 0 or b < 0:
             return 0.0
-        d = starts[b] - ends[a]
-        return float(np.hypot(d[0], d[1]))
+        return float(hypot(sx[b] - ex[a], sy[b] - ey[a]))
 
     return (
         nxt,

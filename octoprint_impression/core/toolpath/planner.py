@@ -118,12 +118,18 @@ class _MixPaths:
         self.counts["too_short"] += len(gpaths) - len(kept)
         if kept:
             self.head = kept[-1].end
-        owner = np.full(mask.shape, -1, np.int32)
+        # On the mix's bounding box: its paths lie on its cells, so what they
+        # cover (their cells and the 3 x 3 around them, on the mix) is inside.
+        box = _bounding_box(mask)
+        sub = mask[box]
+        origin = np.array([box[0].start, box[1].start])
+        owner = np.full(sub.shape, -1, np.int32)
         for k, gp in enumerate(kept):
-            owner[gp.cells[:, 0], gp.cells[:, 1]] = k
+            cells = gp.cells - origin
+            owner[cells[:, 0], cells[:, 1]] = k
         printed = owner >= 0
-        covered = ndimage.binary_dilation(printed, _3X3) & mask
-        self.excluded |= mask & ~covered
+        covered = ndimage.binary_dilation(printed, _3X3) & sub
+        self.excluded[box] |= sub & ~covered
         if not kept:
             return None
         # The first parity's transform, for the second (then let go: memory).  A walk's
@@ -268,6 +274,15 @@ def _too_short(gp: GridPath, point_pitch_mm: float, line_width_mm: float) -> boo
     """
     steps = float(gp.index[-1])
     return steps * point_pitch_mm * (1.0 - MAX_WIPE_SHARE) < 0.5 * line_width_mm - 1e-9
+
+
+def _bounding_box(mask: np.ndarray) -> tuple[slice, slice]:
+    """The rows and columns that hold cells of ``mask`` (the whole grid when none)."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    cols = np.flatnonzero(mask.any(axis=0))
+    if rows.size == 0:
+        return slice(0, mask.shape[0]), slice(0, mask.shape[1])
+    return slice(int(rows[0]), int(rows[-1]) + 1), slice(int(cols[0]), int(cols[-1]) + 1)
 
 
 def _areas_mm2(
