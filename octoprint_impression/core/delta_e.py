@@ -122,7 +122,8 @@ _FEW_PAIRS = 16
 def _pair(l1: float, a1: float, b1: float, l2: float, a2: float, b2: float) -> float:
     """ΔE00 of one pair in Python floats: :func:`_chunk`'s formula, step for step."""
     c_bar = (math.sqrt(a1 * a1 + b1 * b1) + math.sqrt(a2 * a2 + b2 * b2)) * 0.5
-    c7 = c_bar**7
+    c2 = c_bar * c_bar
+    c7 = c2 * c2 * c2 * c_bar  # as _pow7 (``**`` would raise where numpy's is inf)
     g1 = 1.5 - 0.5 * math.sqrt(c7 / (c7 + _POW25_7))
     a1p, a2p = g1 * a1, g1 * a2
     c1p, c2p = math.sqrt(a1p * a1p + b1 * b1), math.sqrt(a2p * a2p + b2 * b2)
@@ -156,9 +157,10 @@ def _pair(l1: float, a1: float, b1: float, l2: float, a2: float, b2: float) -> f
     x = (h_bar * (1.0 / _DEG) - 275.0) * (1.0 / 25.0)
     d_theta = (30.0 * _DEG) * math.exp(-(x * x))
     c_bar_p = (c1p + c2p) * 0.5
-    c7p = c_bar_p**7
+    cb2 = c_bar_p * c_bar_p
+    c7p = cb2 * cb2 * cb2 * c_bar_p
     r_t = -math.sin(2.0 * d_theta) * 2.0 * math.sqrt(c7p / (c7p + _POW25_7))
-    l50 = ((l1 + l2) * 0.5 - 50.0) ** 2
+    l50 = ((l1 + l2) * 0.5 - 50.0) * ((l1 + l2) * 0.5 - 50.0)
     dl = (l2 - l1) / (1.0 + 0.015 * l50 / math.sqrt(20.0 + l50))
     dc = (c2p - c1p) / (1.0 + 0.045 * c_bar_p)
     d_big_h /= 1.0 + 0.015 * c_bar_p * t
@@ -182,7 +184,9 @@ def ciede2000(lab1: np.ndarray, lab2: np.ndarray) -> np.ndarray:
     lab1 = np.asarray(lab1, dtype=np.float64)
     lab2 = np.asarray(lab2, dtype=np.float64)
     shape = np.broadcast_shapes(lab1.shape, lab2.shape)
-    if math.prod(shape[:-1]) <= _FEW_PAIRS:
+    # Not for values that are not finite: math raises where numpy gives NaN.
+    few_pairs = math.prod(shape[:-1]) <= _FEW_PAIRS
+    if few_pairs and np.isfinite(lab1).all() and np.isfinite(lab2).all():
         p1 = np.broadcast_to(lab1, shape).reshape(-1, 3).tolist()
         p2 = np.broadcast_to(lab2, shape).reshape(-1, 3).tolist()
         few = [_pair(*u, *v) for u, v in zip(p1, p2)]
