@@ -89,6 +89,9 @@ def main() -> int:
     rows = []
     verdicts = []
     with tempfile.TemporaryDirectory() as tmp:
+        # One run unmeasured, so every module's bytecode exists (as after pip install).
+        label, photo, source_size, width_mm, grid, extra = CASES[0]
+        _convert(save_test_image(photo, f"{tmp}/warm.png", source_size), width_mm, "walk", [], tmp)
         for label, photo, source_size, width_mm, grid, extra in CASES:
             image = save_test_image(photo, os.path.join(tmp, f"{photo}.png"), source_size)
             grid_png = save_test_image(photo, os.path.join(tmp, f"{photo}-grid.png"), grid)

@@ -56,14 +56,20 @@ def run_child(args: Sequence[str], *, env: dict[str, str] | None = None) -> Chil
 
     Peak RSS is ``ru_maxrss`` of that one child, from ``os.wait4`` (KiB on
     Linux), so neither the parent nor earlier children count.  A command
-    starting with ``"python"`` runs with this interpreter.
+    starting with ``"python"`` runs with this interpreter, and may write its
+    modules' bytecode as an installed package's is (``PYTHONDONTWRITEBYTECODE``,
+    which some machines set, made every child compile a thousand modules
+    again: 1.8 s more per child, in the baseline and the measured run alike,
+    so the ratio between them looked smaller than a user meets it).
     """
     argv = list(args)
+    child_env = {**os.environ, **(env or {})}
     if argv and argv[0] == "python":
         argv[0] = sys.executable
+        child_env.pop("PYTHONDONTWRITEBYTECODE", None)
     with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
         t0 = time.perf_counter()
-        proc = subprocess.Popen(argv, stdout=out, stderr=err, env={**os.environ, **(env or {})})
+        proc = subprocess.Popen(argv, stdout=out, stderr=err, env=child_env)
         _pid, status, usage = os.wait4(proc.pid, 0)
         seconds = time.perf_counter() - t0
         proc.returncode = os.waitstatus_to_exitcode(status)
