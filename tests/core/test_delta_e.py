@@ -71,3 +71,16 @@ def test_a_few_pairs_at_a_time_agree_with_colour_science() -> None:
     np.testing.assert_allclose(
         row, colour.difference.delta_E_CIE2000(np.repeat(a[:1], 5, 0), b[:5]), rtol=0, atol=1e-9
     )
+
+
+def test_a_few_pairs_that_are_not_finite_give_nan_as_many_do() -> None:
+    """A bad colour is NaN, never an exception, however few the pairs."""
+    bad = np.array([[50.0, np.nan, 0.0], [50.0, np.inf, 0.0], [50.0, 1e60, 0.0]])
+    good = np.array([50.0, 2.0, 3.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        few = delta_e00(bad, good)
+        many = delta_e00(np.repeat(bad, 10, axis=0), good)[::10]
+    assert few.shape == (3,)
+    np.testing.assert_array_equal(np.isnan(few), np.isnan(many))
+    assert np.isnan(few[:2]).all()
