@@ -121,7 +121,11 @@ def _slic_in_bands(
             channel_axis=-1,
             start_label=0,
         )
-        return labels if finish is None else finish(labels, slice(edges[k], edges[k + 1]))
+        if finish is not None:
+            labels = finish(labels, slice(edges[k], edges[k + 1]))
+        if n_bands > 1:
+            return_free_memory()  # this band's temporaries, before the next band's (peak memory)
+        return labels
 
     if n_bands == 1:
         return band(0)
