@@ -537,7 +537,9 @@ def fold_small_mixes(cells: np.ndarray, min_cells: int) -> tuple[np.ndarray, lis
     if small.size == 0:
         return cells.copy(), []
     fold = np.isin(cells, small)
-    _, (ir, ic) = ndimage.distance_transform_edt(fold | ~painted, return_indices=True)
+    ir, ic = ndimage.distance_transform_edt(
+        fold | ~painted, return_distances=False, return_indices=True
+    )
     out = cells.copy()
     out[fold] = cells[ir[fold], ic[fold]]
     return out, [int(m) for m in small]

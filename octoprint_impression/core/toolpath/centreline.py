@@ -170,7 +170,7 @@ def _region_paths(region: np.ndarray, skel: np.ndarray, point_cells: float) -> l
     for ln in lines:
         kept[ln[:, 0], ln[:, 1]] = True
     # Every cell of the region goes to its nearest kept skeleton pixel.
-    _, (ir, ic) = ndimage.distance_transform_edt(~kept, return_indices=True)
+    ir, ic = ndimage.distance_transform_edt(~kept, return_distances=False, return_indices=True)
     rr, cc = np.nonzero(region)
     owner_r, owner_c = ir[rr, cc], ic[rr, cc]
     key = owner_r * region.shape[1] + owner_c

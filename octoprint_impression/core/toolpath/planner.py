@@ -305,7 +305,10 @@ def _areas_mm2(
     if seen and seen["box"] == box[0] and np.array_equal(seen["off_path"], off_path):
         ir, ic = seen["ir"], seen["ic"]
     else:
-        _, (ir, ic) = ndimage.distance_transform_edt(off_path, return_indices=True)
+        # Only the indices: the distances would be another float per cell (peak memory).
+        ir, ic = ndimage.distance_transform_edt(
+            off_path, return_distances=False, return_indices=True
+        )
         if seen is not None:
             seen.update(box=box[0], off_path=off_path, ir=ir, ic=ic)
     nearest = sub_owner[ir, ic]
