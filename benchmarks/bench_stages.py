@@ -10,7 +10,8 @@ plugin runs it (``WorkerJob("preview", …)`` with ``compare_intents`` as the ta
 asks): the seconds from the request to each part of the progressive preview
 (colour plan, toolpaths, G-code figures, the other intent's plan, predicted
 print, done) and the pipeline's own stage times (``times_s`` of the result).
-The baseline, measured in the same run on the same grid, is one SLIC pass
+The baseline, measured in the same run on the same grid (one pass before each
+preview, so the two take turns on the machine), is one SLIC pass
 (:func:`core.image.segment.superpixels` on the resampled picture, in one SLIC
 call on one core: the plan's own SLIC runs in bands on every core) in this
 process, at the worker's priority (``nice`` 10) so that both share the machine
@@ -121,13 +122,18 @@ def main() -> int:
         os.nice(10)
         with tempfile.TemporaryDirectory() as tmp:
             for photo in opts.photos.split(","):
-                runs = []
+                runs, slic_runs = [], []
                 image = save_test_image(photo, f"{tmp}/{photo}.png")
-                slic_s, slic_cpu, grid = slic_pass_s(image, repeat)
                 for i in range(repeat):
+                    # The baseline taking turns with the previews, so that a noisy
+                    # minute of the machine slows both alike.
+                    slic_runs.append(slic_pass_s(image, 1))
                     # a new file each time: the same picture, never a cached one
                     path = save_test_image(photo, os.path.join(tmp, f"{photo}-{i}.png"))
                     runs.append(preview_run(path, warm))
+                slic_s = median([r[0] for r in slic_runs])
+                slic_cpu = median([r[1] for r in slic_runs])
+                grid = slic_runs[0][2]
                 med = {k: median([r[k] for r in runs if k in r]) for k in runs[0]}
                 row = {"photo": photo, "grid": f"{grid[0]}×{grid[1]}", "slic": slic_s}
                 row["slic_cpu"] = slic_cpu
