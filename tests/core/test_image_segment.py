@@ -78,3 +78,30 @@ def test_bands_segment_only_the_painted_cells_of_a_picture_with_a_transparent_pa
     assert (banded.labels[~paint] == -1).all() and (banded.labels[paint] >= 0).all()
     assert banded.sizes.sum() == paint.sum()
     assert banded.count == pytest.approx(one.count, rel=0.03)
+
+
+def test_the_edge_split_in_each_band_cuts_as_one_split_over_the_whole_grid():
+    """The split and the cut to painted parts run in the bands' threads; a
+    superpixel lies in one band, so the superpixels are those of one split after."""
+    from scipy import ndimage
+    from skimage.measure import label as connected
+
+    from octoprint_impression.core.image.edges import split_across_edges
+
+    lab = _lab(2 * segment.SLIC_BAND_ROWS + 60, 180)
+    paint = np.ones(lab.shape[:2], bool)
+    paint[40:90, :30] = False  # a transparent part: the cut to painted parts too
+    # SLIC's input as superpixels() makes it: unpainted cells take the nearest colour.
+    lab32 = np.ascontiguousarray(lab, np.float32)
+    span = float(lab32[paint].max() - lab32[paint].min())
+    near = ndimage.distance_transform_edt(~paint, return_distances=False, return_indices=True)
+    filled = lab32[near[0], near[1]]
+    n_segments = round(round(paint.sum() / 23.0) * paint.size / paint.sum())
+    raw = segment._slic_in_bands(filled, n_segments, 10.0, span)  # bands, nothing after
+    raw = connected(np.where(paint, raw, -1), background=-1, connectivity=1) - 1
+    raw, split = split_across_edges(raw, lab, min_contrast=12.0)
+    assert split > 0
+    after = segment.superpixels_from_labels(raw, lab, paint)
+    banded = segment.superpixels(lab, paint, size_px=23.0, compactness=10.0, edge_contrast=12.0)
+    assert np.array_equal(banded.labels, after.labels)
+    np.testing.assert_array_equal(banded.mean_lab, after.mean_lab)
