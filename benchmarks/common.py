@@ -59,8 +59,9 @@ def run_child(args: Sequence[str], *, env: dict[str, str] | None = None) -> Chil
     starting with ``"python"`` runs with this interpreter, and may write its
     modules' bytecode as an installed package's is (``PYTHONDONTWRITEBYTECODE``,
     which some machines set, made every child compile a thousand modules
-    again: 1.8 s more per child, in the baseline and the measured run alike,
-    so the ratio between them looked smaller than a user meets it).
+    again: seconds more per child, in the baseline and the measured run alike
+    (``bench_convert``'s SLIC-only child 8.1 s against 2.4-3.0), so the ratio
+    between them looked smaller than a user meets it).
     """
     argv = list(args)
     child_env = {**os.environ, **(env or {})}

@@ -120,7 +120,14 @@ _FEW_PAIRS = 16
 
 
 def _pair(l1: float, a1: float, b1: float, l2: float, a2: float, b2: float) -> float:
-    """ΔE00 of one pair in Python floats: :func:`_chunk`'s formula, step for step."""
+    """ΔE00 of one pair in Python floats: :func:`_chunk`'s formula.
+
+    Step for step but for *T*, taken from the cosines of the shifted hue
+    angles where :func:`_chunk` uses multiple-angle identities: the two agree
+    to about 1e-13.  Only where two hues are exactly opposite can a last bit
+    of ``atan2`` (libm's here, numpy's there) take the other branch of the
+    mean hue, as it can between any two implementations of the formula.
+    """
     c_bar = (math.sqrt(a1 * a1 + b1 * b1) + math.sqrt(a2 * a2 + b2 * b2)) * 0.5
     c2 = c_bar * c_bar
     c7 = c2 * c2 * c2 * c_bar  # as _pow7 (``**`` would raise where numpy's is inf)
@@ -190,7 +197,8 @@ def ciede2000(lab1: np.ndarray, lab2: np.ndarray) -> np.ndarray:
         p1 = np.broadcast_to(lab1, shape).reshape(-1, 3).tolist()
         p2 = np.broadcast_to(lab2, shape).reshape(-1, 3).tolist()
         few = [_pair(*u, *v) for u, v in zip(p1, p2)]
-        return np.array(few, dtype=np.float64).reshape(shape[:-1])
+        # ``[()]``: one pair is a numpy scalar, as the array path gives it.
+        return np.array(few, dtype=np.float64).reshape(shape[:-1])[()]
     a, b = _with_chroma(lab1), _with_chroma(lab2)
     shape = np.broadcast_shapes(a.shape, b.shape)
     a, b = np.broadcast_to(a, shape), np.broadcast_to(b, shape)

@@ -438,12 +438,14 @@ class _Structure:
         picture = self.distance(mine[None, :3], theirs[:, :3], self.lw).tolist()
         own_texture = float(mine[3])
         was, now = self.printed[mix_l[r]], self.printed[new_mix]
-        total = 0.0
+        terms = []
         for s, seen, texture in zip(others, picture, theirs[:, 3].tolist()):
             floor = self.floor + self.texture_factor * (texture_scale * min(own_texture, texture))
             before = max(seen - floor - was[mix_l[s]], 0.0)
             after = max(seen - floor - now[mix_l[s]], 0.0)
-            total += borders[s] * (after - before)
+            terms.append(borders[s] * (after - before))
+        # numpy adds eight terms or more pairwise, fewer one by one: the same sum either way.
+        total = float(np.sum(terms)) if len(terms) >= 8 else sum(terms, 0.0)
         return self.weight * total
 
 

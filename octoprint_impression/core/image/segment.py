@@ -124,7 +124,9 @@ def _slic_in_bands(
         if finish is not None:
             labels = finish(labels, slice(edges[k], edges[k + 1]))
         if n_bands > 1:
-            return_free_memory()  # this band's temporaries, before the next band's (peak memory)
+            # This band's temporaries, given back as soon as it is done: a thread
+            # that takes another band starts from a trimmed heap (peak memory).
+            return_free_memory()
         return labels
 
     if n_bands == 1:

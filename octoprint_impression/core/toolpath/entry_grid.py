@@ -91,7 +91,10 @@ class EntryGrid:
         bound[self._count.ravel() == 0] = np.inf
         first = int(np.argmin(bound))
         if bound[first] == np.inf:
-            return None
+            occupied = np.flatnonzero(self._count.ravel() > 0)
+            if occupied.size == 0:
+                return None
+            first = int(occupied[0])  # a position at infinity: every block is as far
         rr, cc, d2 = self._scan(first, p0, p1)
         best = float(d2.min())
         # Every other block that may hold a cell as near (ties included).

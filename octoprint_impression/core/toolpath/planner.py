@@ -124,6 +124,10 @@ class _MixPaths:
         sub = mask[box]
         origin = np.array([box[0].start, box[1].start])
         owner = np.full(sub.shape, -1, np.int32)
+        if kept:
+            every = np.concatenate([gp.cells for gp in kept]) - origin
+            # A cell off the box would wrap to its other edge without a word.
+            assert every.min() >= 0 and (every < sub.shape).all() and sub[tuple(every.T)].all()
         for k, gp in enumerate(kept):
             cells = gp.cells - origin
             owner[cells[:, 0], cells[:, 1]] = k
