@@ -20,9 +20,11 @@ from functools import cached_property
 
 import numpy as np
 from scipy import sparse
+from skimage.measure import label as connected
 from skimage.segmentation import slic
 
 from ..memory import return_free_memory
+from .edges import split_across_edges
 from .smooth import border_matrix
 
 __all__ = ["Superpixels", "superpixels", "superpixels_from_labels"]
@@ -208,13 +210,9 @@ def superpixels(
         # In the band's thread: the split is numpy's work, which lets go of
         # the GIL, so it runs side by side too (astronaut's grid 0.16 -> 0.10 s).
         if masked:
-            from skimage.measure import label as connected
-
             raw = np.where(paint[rows], raw, -1)
             raw = connected(raw, background=-1, connectivity=1) - 1
         if edge_contrast > 0:
-            from .edges import split_across_edges
-
             band_paint = paint[rows]
             raw, _ = split_across_edges(
                 np.where(band_paint, raw, -1), lab[rows], min_contrast=edge_contrast

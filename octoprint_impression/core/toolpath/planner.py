@@ -282,11 +282,10 @@ def _too_short(gp: GridPath, point_pitch_mm: float, line_width_mm: float) -> boo
 
 def _bounding_box(mask: np.ndarray) -> tuple[slice, slice]:
     """The rows and columns that hold cells of ``mask`` (the whole grid when none)."""
-    rows = np.flatnonzero(mask.any(axis=1))
-    cols = np.flatnonzero(mask.any(axis=0))
-    if rows.size == 0:
+    box = ndimage.find_objects(mask.astype(np.int8))
+    if not box or box[0] is None:
         return slice(0, mask.shape[0]), slice(0, mask.shape[1])
-    return slice(int(rows[0]), int(rows[-1]) + 1), slice(int(cols[0]), int(cols[-1]) + 1)
+    return box[0]
 
 
 def _areas_mm2(
