@@ -26,6 +26,36 @@ def _make(page: Any, kind: str) -> None:
     page.click(f'{SECTION} tr[data-kind="{kind}"] .impression-cal-make')
 
 
+def _make_and_wait_for_the_rows(page: Any, kind: str) -> None:
+    """Make a card and wait until the rows were rebuilt from the calibration state.
+
+    The rows are rebuilt (and their predictions asked for, a ``colors`` request)
+    once when the card is made and again when the calibration state comes back;
+    a ``colors`` request sent after the state's is the second rebuild.
+    """
+    commands: list[str] = []
+
+    def seen(request: Any) -> None:
+        body = request.post_data or ""
+        for command in ("calibration_state", "colors"):
+            if f'"{command}"' in body:
+                commands.append(command)
+
+    page.on("request", seen)
+    try:
+        _make(page, kind)
+        for _ in range(200):
+            if (
+                "calibration_state" in commands
+                and "colors" in commands[commands.index("calibration_state") :]
+            ):
+                return
+            page.wait_for_timeout(100)
+        raise AssertionError(f"the rows were not rebuilt after making the card: {commands}")
+    finally:
+        page.remove_listener("request", seen)
+
+
 def test_swatch_card_measured_colour_and_ladder_row(
     octoprint_server: Any, page: Any, restore_settings: dict[str, Any]
 ) -> None:
@@ -48,9 +78,13 @@ def test_swatch_card_measured_colour_and_ladder_row(
     )
 
     # A measured colour for one mix: live swatch, stored with the date, ΔE00 shown.
+    # Typed, then the card made again: the rows are rebuilt when the card reports
+    # back, and what was typed and not stored yet is still there.
     name = mixes[0]
     row = page.locator(f'{SECTION} .impression-cal-measure tr[data-mix="{name}"]')
     row.locator(".impression-cal-color").fill("lab(50, 10, -20)")
+    _make_and_wait_for_the_rows(page, "swatches")
+    assert row.locator(".impression-cal-color").input_value() == "lab(50, 10, -20)"
     live = row.locator(".impression-cal-live").evaluate("e => getComputedStyle(e).backgroundColor")
     assert live.startswith("rgb(") and live != "rgba(0, 0, 0, 0)"
     page.click(f"{SECTION} .impression-cal-store")

@@ -282,10 +282,18 @@ $(function () {
                     predicted[sq.name] = sq.predicted_hex;
                 });
             });
+            // A colour typed (or read from a photo) and not stored yet survives
+            // the rows being rebuilt, e.g. when a card made a moment ago reports back.
+            var typed = {};
+            _.each(self.mixes(), function (mix) {
+                if (mix.input() !== mix.stored()) typed[mix.name] = mix;
+            });
             var row = function (m, ratios) {
                 var mix = new MeasuredMix(m.name, ratios);
                 mix.stored(m.measured_color || "");
-                mix.input(m.measured_color || "");
+                var kept = typed[m.name];
+                mix.input(kept ? kept.input() : m.measured_color || "");
+                delete typed[m.name];
                 mix.date(m.measured_date || "");
                 mix.predictedHex(predicted[m.name]);
                 return mix;
@@ -295,6 +303,10 @@ $(function () {
             });
             _.each(measurements, function (m) {
                 rows.push(row(m, m.ratios));
+            });
+            // a photo's square that is not a palette mix and not stored yet
+            _.each(typed, function (mix) {
+                if (mix.ratios) rows.push(mix);
             });
             self.mixes(rows);
             if (!OctoPrint.plugins.impression) return;
@@ -425,30 +437,7 @@ $(function () {
                         var mix = _.findWhere(self.mixes(), {name: row.name});
                         if (mix) mix.deltaE(row.delta_e00);
                     });
-                    if (body.refit) {
-                        self.refitResult(
-                            _.sprintf(
-                                gettext(
-                                    "Mixing model refitted: mean ΔE00 %(before)s → %(after)s; inlets %(inlets)s."
-                                ),
-                                {
-                                    before: UI.formatNumber(body.refit.mean_before, 2),
-                                    after: UI.formatNumber(body.refit.mean_after, 2),
-                                    inlets: _.map(body.refit.inlets, function (i) {
-                                        return (
-                                            i.name +
-                                            " " +
-                                            i.before_hex +
-                                            " → " +
-                                            i.after_hex
-                                        );
-                                    }).join(", ")
-                                }
-                            )
-                        );
-                    } else {
-                        self.refitResult(undefined);
-                    }
+                    self.refitResult(body.refit ? UI.refitText(body.refit) : undefined);
                     new PNotify({
                         title: gettext("Measured colours stored"),
                         text: _.escape(
@@ -581,6 +570,7 @@ $(function () {
 
         self.onSettingsShown = function () {
             self.refitResult(undefined);
+            self.mixes([]); // a colour typed and not stored is dropped with the dialog
             self.refresh();
         };
     }

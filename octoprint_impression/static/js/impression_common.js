@@ -414,6 +414,22 @@
 
     // ------------------------------------------------------------ calibration
 
+    /** The refit's outcome (core.calibration's refit report), one sentence. */
+    UI.refitText = function (refit) {
+        return _.sprintf(
+            gettext(
+                "Mixing model refitted: mean ΔE00 %(before)s → %(after)s; inlets %(inlets)s."
+            ),
+            {
+                before: UI.formatNumber(refit.mean_before, 2),
+                after: UI.formatNumber(refit.mean_after, 2),
+                inlets: _.map(refit.inlets, function (i) {
+                    return i.name + " " + i.before_hex + " → " + i.after_hex;
+                }).join(", ")
+            }
+        );
+    };
+
     /** What the calibration achieved (core.calibration.report's summary), one paragraph. */
     UI.calibrationText = function (c) {
         if (!c || !c.measured) {
