@@ -42,6 +42,20 @@ def test_ring_depth_counts_cells_from_outside():
     assert ring_depth(np.ones((3, 3), bool))[1, 1] == 2
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_ring_depth_is_scipys_exact_transform_to_the_bit(seed: int) -> None:
+    # The depths place every ring: a last-bit difference moves a ring's cells.
+    from scipy import ndimage
+
+    rng = np.random.default_rng(seed)
+    shape = (int(rng.integers(20, 400)), int(rng.integers(20, 400)))
+    noisy = rng.random(shape) < rng.uniform(0.5, 0.99)
+    masks = [noisy, ndimage.binary_opening(noisy, iterations=2), np.ones(shape, bool)]
+    for mask in masks:
+        expected = ndimage.distance_transform_edt(np.pad(mask, 1))[1:-1, 1:-1]
+        assert np.array_equal(ring_depth(mask), expected)
+
+
 def _coverage(plan: ColorPlan, settings: Settings) -> float:
     """Share of the painted area under a 0.4 mm line, measured independently.
 
