@@ -302,15 +302,17 @@ def _two_opt(
     bounded.
     """
     order, rev = order.copy(), rev.copy()
-    starts, ends = starts.copy(), ends.copy()
     n = len(order)
     if n < 2:
-        return order, rev, starts, ends
+        return order, rev, starts.copy(), ends.copy()
     budget = 4 * n if max_moves is None else max_moves
+    # x and y each in a row of their own: every sweep's hypot reads contiguous
+    # memory (the same values as on the (n, 2) arrays' columns, in half the time).
+    (sx, sy), (ex, ey) = np.array(starts.T, order="C"), np.array(ends.T, order="C")
 
     def jumps() -> np.ndarray:
         # The tour's jumps end[i] → start[i + 1], then 0 after the last item.
-        return np.append(np.hypot(*(starts[1:] - ends[:-1]).T), 0.0)
+        return np.append(np.hypot(sx[1:] - ex[:-1], sy[1:] - ey[:-1]), 0.0)
 
     jump = jumps()  # changes only with a reversal: not made again per position
     improved = True
@@ -319,10 +321,10 @@ def _two_opt(
         for a in range(n - 1):
             # Reverse a..b for every b > a: new jumps end[a-1]→end[b] and
             # start[a]→start[b+1] replace end[a-1]→start[a] and end[b]→start[b+1].
-            before_pt = pos if a == 0 else ends[a - 1]
-            d_new = np.hypot(*(ends[a + 1 :] - before_pt).T)
-            d_new[:-1] += np.hypot(*(starts[a + 2 :] - starts[a]).T)
-            d_old = np.hypot(*(starts[a] - before_pt)) + jump[a + 1 :]
+            bx, by = (pos[0], pos[1]) if a == 0 else (ex[a - 1], ey[a - 1])
+            d_new = np.hypot(ex[a + 1 :] - bx, ey[a + 1 :] - by)
+            d_new[:-1] += np.hypot(sx[a + 2 :] - sx[a], sy[a + 2 :] - sy[a])
+            d_old = np.hypot(sx[a] - bx, sy[a] - by) + jump[a + 1 :]
             gain = d_old - d_new
             j = int(np.argmax(gain))
             if gain[j] <= 1e-9:
@@ -330,15 +332,16 @@ def _two_opt(
             sl = slice(a, a + 2 + j)
             order[sl] = order[sl][::-1]
             rev[sl] = ~rev[sl][::-1]
-            s_new = ends[sl][::-1].copy()
-            ends[sl] = starts[sl][::-1]
-            starts[sl] = s_new
+            for s_row, e_row in ((sx, ex), (sy, ey)):
+                s_new = e_row[sl][::-1].copy()
+                e_row[sl] = s_row[sl][::-1]
+                s_row[sl] = s_new
             jump = jumps()
             improved = True
             budget -= 1
             if budget <= 0:
                 break
-    return order, rev, starts, ends
+    return order, rev, np.stack([sx, sy], axis=1), np.stack([ex, ey], axis=1)
 
 
 def _or_opt_frame(
