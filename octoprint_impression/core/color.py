@@ -10,6 +10,7 @@ warning is silenced here so that the CLI's stderr stays a single ``error:`` line
 
 from __future__ import annotations
 
+import functools
 import warnings
 
 import numpy as np
@@ -28,6 +29,7 @@ __all__ = [
     "lab_to_srgb",
     "linear_to_srgb",
     "rgb_to_hex",
+    "srgb8_to_lab",
     "srgb_to_lab",
     "srgb_to_linear",
 ]
@@ -52,6 +54,24 @@ def srgb_to_lab(rgb: np.ndarray) -> np.ndarray:
     # chromatic-adaptation bookkeeping: half the time on a million pixels.
     linear = colour.models.eotf_sRGB(np.asarray(rgb, dtype=np.float64))
     return colour.XYZ_to_Lab(linear @ _RGB_TO_XYZ.T, illuminant=D65)
+
+
+def srgb8_to_lab(codes: np.ndarray) -> np.ndarray:
+    """Convert 8-bit sRGB (integers 0..255, shape ``(..., 3)``) to CIELAB (D65).
+
+    :func:`srgb_to_lab` of ``codes / 255``, to the bit: the transfer function
+    is looked up for the 256 code values instead of computed per channel.
+    """
+    linear = _eotf_8bit()[np.asarray(codes, dtype=np.intp)]
+    return colour.XYZ_to_Lab(linear @ _RGB_TO_XYZ.T, illuminant=D65)
+
+
+@functools.lru_cache(maxsize=1)
+def _eotf_8bit() -> np.ndarray:
+    """Linear light of the 256 8-bit sRGB code values (read-only)."""
+    table = colour.models.eotf_sRGB(np.arange(256) / 255.0)
+    table.flags.writeable = False
+    return table
 
 
 def lab_to_srgb(lab: np.ndarray) -> np.ndarray:

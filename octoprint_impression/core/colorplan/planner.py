@@ -147,8 +147,8 @@ def _palettise(rgb: np.ndarray, paint: np.ndarray) -> _Palettised:
     uniq, inverse = np.unique(codes[paint], return_inverse=True)
     index = np.full(paint.shape, -1, np.int64)
     index[paint] = inverse.ravel()
-    rgb_u = np.stack([(uniq >> 16) & 255, (uniq >> 8) & 255, uniq & 255], axis=1) / 255.0
-    return _Palettised(index, color.srgb_to_lab(rgb_u))
+    codes_u = np.stack([(uniq >> 16) & 255, (uniq >> 8) & 255, uniq & 255], axis=1)
+    return _Palettised(index, color.srgb8_to_lab(codes_u))
 
 
 def _mean_delta_e(image: _Palettised, cells: np.ndarray, mix_lab: np.ndarray) -> float:

@@ -243,8 +243,15 @@ def superpixels_from_labels(raw: np.ndarray, lab: np.ndarray, paint: np.ndarray)
     n = int(idx.max()) + 1 if idx.size else 0
     sizes = np.bincount(idx, minlength=n).astype(np.int64)
     flat_lab = lab.reshape(-1, 3)
+    everywhere = bool(inside.all())  # an opaque picture: no copy through the mask
     sums = np.stack(
-        [np.bincount(idx, weights=flat_lab[:, c][inside], minlength=n) for c in range(3)], 1
+        [
+            np.bincount(
+                idx, weights=flat_lab[:, c] if everywhere else flat_lab[:, c][inside], minlength=n
+            )
+            for c in range(3)
+        ],
+        1,
     )
     mean = sums / np.maximum(sizes, 1)[:, None]
     return Superpixels(labels, sizes, mean)

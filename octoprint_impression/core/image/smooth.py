@@ -107,7 +107,17 @@ def border_contrast(w: sparse.spmatrix, colours: np.ndarray, lightness_weight: f
     COO order, one value per directed border.
     """
     w = w.tocoo()
-    return distance(colours[w.row], colours[w.col], lightness_weight)
+    # The distance is symmetric, and a border matrix holds both directions of
+    # every border: each pair once (row < col), looked up for the other direction.
+    upper = w.row < w.col
+    n = max(int(w.shape[0]), 1)
+    key = np.minimum(w.row, w.col).astype(np.int64) * n + np.maximum(w.row, w.col)
+    upper_key = key[upper]
+    by_key = np.argsort(upper_key, kind="stable")
+    at = by_key[np.searchsorted(upper_key, key, sorter=by_key).clip(0, max(len(by_key) - 1, 0))]
+    if len(by_key) == 0 or not np.array_equal(upper_key[at], key):  # not both directions
+        return distance(colours[w.row], colours[w.col], lightness_weight)
+    return distance(colours[w.row[upper]], colours[w.col[upper]], lightness_weight)[at]
 
 
 def border_matrix(labels: np.ndarray, n: int) -> sparse.csr_matrix:
