@@ -211,3 +211,39 @@ def test_the_gamut_card_walk_from_photo_to_a_calibrated_palette(
     assert state["calibration"]["measured"] == 15
     median = state["calibration"]["leave_one_out"]["median_delta_e00"]
     assert f"{median:.2f}" in summary.inner_text().replace(",", ".")
+
+
+def test_using_a_ladder_row_keeps_what_was_typed_in_the_other_panes(
+    octoprint_server: Any, page: Any, restore_settings: dict[str, Any]
+) -> None:
+    """A row stored from the calibration section leaves the dialog's unsaved edits alone.
+
+    The row's setting is stored by the API at once and the settings tab reloaded from the
+    server; a line width typed on the Printing pane (not saved yet) is still there, the
+    row's setting shows in its field, and Save stores both.
+    """
+    _open(page)
+    width = round(restore_settings["print"]["line_width_mm"] + 0.05, 2)
+    page.click('#settings_plugin_impression a[href="#impression_settings_print"]')
+    field = page.locator("#impression_setting_print_line_width_mm")
+    field.fill(str(width))
+    field.dispatch_event("change")
+
+    _make(page, "retraction")
+    ladder = page.locator(f"{SECTION} .impression-cal-rows tbody tr")
+    ladder.nth(2).wait_for()
+    row = page.locator(f"{SECTION} .impression-cal-rows tbody tr:not(.success)").first
+    number = row.get_attribute("data-row")
+    row.locator(".impression-cal-use").click()
+    stored_row = page.locator(f'{SECTION} .impression-cal-rows tr[data-row="{number}"]')
+    stored_row.locator(".label-success").wait_for(state="visible", timeout=20_000)
+    points = plugin_settings(octoprint_server)["retraction"]["points"]
+    assert points != restore_settings["retraction"]["points"]
+
+    assert float(field.input_value()) == width
+    assert int(page.locator("#impression_setting_retraction_points").input_value()) == points
+    page.click('#settings_dialog [data-test-id="settings-save"]')
+    page.locator("#settings_dialog").wait_for(state="hidden")
+    stored = plugin_settings(octoprint_server)
+    assert stored["print"]["line_width_mm"] == width
+    assert stored["retraction"]["points"] == points

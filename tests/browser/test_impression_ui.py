@@ -15,7 +15,7 @@ from typing import Any
 
 from harness import screenshot
 from harness.browser import choose_image, login, open_settings, open_tab, wait_for_ui
-from harness.ui_helpers import docs_screenshot, plugin_settings
+from harness.ui_helpers import docs_screenshot, plugin_settings, save_plugin_settings
 
 SLICE_TIMEOUT_MS = 120_000
 PREVIEW_TIMEOUT_MS = 120_000
@@ -659,3 +659,29 @@ def test_german_ui_in_both_tabs(page_de: Any, octoprint_server: Any, uploaded_im
     assert "Farbwechsel" in tab  # JavaScript gettext: "Colour switches"
     assert "Colour plan" not in tab and "Colour switches" not in tab
     screenshot(page_de, "preview-tab-de")
+
+
+def test_job_choices_in_the_tab_survive_settings_stored_elsewhere(
+    page: Any, octoprint_server: Any, uploaded_image: str, restore_settings: dict[str, Any]
+) -> None:
+    """Settings stored meanwhile (another browser, a suggested palette loaded) keep the
+    width, colours and strategy chosen in the tab for the next preview."""
+    choose_image(page, uploaded_image)
+    for selector, value in (("#impression_job_width", "77"), ("#impression_job_k", "5")):
+        page.fill(selector, value)
+        page.dispatch_event(selector, "change")
+    page.select_option("#impression_job_strategy", "walk")
+
+    # SettingsUpdated reaches the page, which fetches the settings again
+    with page.expect_response(
+        lambda r: r.url.split("?")[0].endswith("/api/settings") and r.request.method == "GET"
+    ):
+        response = save_plugin_settings(
+            octoprint_server, {"print": {"bed_temp_c": restore_settings["print"]["bed_temp_c"] + 1}}
+        )
+        assert response.status_code == 200, response.text
+    page.wait_for_timeout(500)
+
+    assert page.input_value("#impression_job_width") == "77"
+    assert page.input_value("#impression_job_k") == "5"
+    assert page.input_value("#impression_job_strategy") == "walk"

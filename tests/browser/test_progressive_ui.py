@@ -11,7 +11,7 @@ from typing import Any
 import pytest
 
 from harness import screenshot
-from harness.browser import choose_image
+from harness.browser import choose_image, wait_for_ui
 from harness.server_helpers import photograph
 
 TIMEOUT_MS = 180_000
@@ -102,3 +102,68 @@ def test_pressing_preview_again_cancels_it(
     )
     assert button.is_enabled()
     assert not page.locator("img.impression-predicted").is_visible()
+
+
+def test_the_file_lists_preview_button_pressed_twice_starts_one_preview(
+    page: Any, octoprint_server: Any, photo_name: str
+) -> None:
+    """A second press while the preview runs follows it: no second job queues behind it."""
+    previews: list[str] = []
+
+    def seen(request: Any) -> None:
+        if request.method == "POST" and '"command":"preview"' in (
+            (request.post_data or "").replace(" ", "")
+        ):
+            previews.append(request.url)
+
+    page.reload()
+    wait_for_ui(page, octoprint_server)
+    page.on("request", seen)
+    entry = page.locator("#files .gcode_files .entry", has_text=photo_name)
+    entry.wait_for()
+    entry.locator(".btn-impression-preview").click()
+    page.locator("#tab_plugin_impression").wait_for(state="visible")
+    page.wait_for_function(
+        "() => document.querySelector('.impression-preview-button').innerText.trim() === 'Cancel'"
+    )
+    entry.locator(".btn-impression-preview").click()
+    page.locator(".impression-panels").wait_for(state="visible", timeout=TIMEOUT_MS)
+    page.wait_for_function(
+        "() => document.querySelector('.impression-preview-button').innerText.trim() === 'Preview'",
+        timeout=TIMEOUT_MS,
+    )
+    assert len(previews) == 1, previews
+
+
+def test_previewing_another_image_cancels_the_running_preview(
+    page: Any, octoprint_server: Any, photo_name: str, uploaded_image: str
+) -> None:
+    """The file list's preview button on another image while a preview runs: the running
+    one is cancelled, not left to hold the worker while the new one waits behind it."""
+    page.reload()
+    wait_for_ui(page, octoprint_server)
+    _choose(page, photo_name, "170")
+    with page.expect_response(
+        lambda r: (
+            r.request.method == "POST"
+            and '"command":"preview"' in (r.request.post_data or "").replace(" ", "")
+        )
+    ) as first:
+        page.click(".impression-preview-button")
+    job = first.value.json()["job"]
+    page.wait_for_function(
+        "() => document.querySelector('.impression-progress small').innerText.includes('%')"
+    )
+
+    entry = page.locator("#files .gcode_files .entry", has_text=uploaded_image)
+    # below the first entry, outside the file list's scroll pane: a script's click
+    entry.locator(".btn-impression-preview").dispatch_event("click")
+    page.locator(".impression-panels").wait_for(state="visible", timeout=TIMEOUT_MS)
+    page.wait_for_function(
+        "(name) => document.querySelector('img.impression-original').src.includes(name)",
+        arg=uploaded_image,
+        timeout=TIMEOUT_MS,
+    )
+    assert page.locator("#impression_image_select").input_value() == uploaded_image
+    status = octoprint_server.api("GET", "/api/plugin/impression", params={"job": job}).json()
+    assert status["status"] == "cancelled", status["status"]

@@ -343,10 +343,12 @@ $(function () {
 
         /** After the API stored settings: fetch them, reload the tab's working copy. */
         self.settingsStored = function () {
+            var tab = self.impressionSettings;
+            var before = tab && tab.pluginSettings && ko.mapping.toJS(tab.pluginSettings());
             return self.settingsViewModel.requestData().done(function () {
-                var tab = self.impressionSettings;
-                if (tab && tab.loaded && tab.loaded() && tab.pluginSettings) {
-                    tab.fromTree(ko.mapping.toJS(tab.pluginSettings()));
+                if (before && tab.loaded && tab.loaded()) {
+                    // what was typed in the dialog and not saved stays
+                    tab.reloadStored(before, ko.mapping.toJS(tab.pluginSettings()));
                 }
                 self.refresh();
             });

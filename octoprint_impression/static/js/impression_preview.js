@@ -104,16 +104,25 @@ $(function () {
             return found ? found.name : id;
         };
 
+        // The defaults last loaded: a choice the user changed since keeps the change.
+        self._jobDefaults = undefined;
         self._loadJobDefaults = function () {
             var s = self.settingsViewModel.settings;
             var p = s && s.plugins && s.plugins.impression;
             if (!p) return;
             var width = p.placement.width_mm();
-            self.widthMm(width === null || width === undefined ? "" : width);
-            self.k(p.image.k());
-            self.strategy(p.toolpath.strategy());
-            self.paletteMode(p.image.palette_mode());
-            self.intent(p.image.intent());
+            var defaults = {
+                widthMm: width === null || width === undefined ? "" : width,
+                k: p.image.k(),
+                strategy: p.toolpath.strategy(),
+                paletteMode: p.image.palette_mode(),
+                intent: p.image.intent()
+            };
+            var before = self._jobDefaults;
+            _.each(defaults, function (value, name) {
+                if (!before || String(self[name]()) === String(before[name])) self[name](value);
+            });
+            self._jobDefaults = defaults;
         };
 
         /** The job's choices as dotted overrides (numbers as numbers). */
@@ -186,8 +195,10 @@ $(function () {
         self.preview = function () {
             var path = self.selectedPath();
             if (!path || !self.canPreview()) return;
+            var overrides = self.overrides();
+            if (self.job.runs(path, overrides)) return; // pressed again: it is on its way
             self.view.clear();
-            self.job.start(path, self.overrides());
+            self.job.start(path, overrides);
         };
 
         /** Preview (and then slice) with the intent of a compared plan. */

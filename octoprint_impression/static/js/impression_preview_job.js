@@ -50,8 +50,18 @@
             return Math.round(self.progress() * 100) + "%";
         });
 
+        self._started = undefined; // the path and overrides of the preview started last
+
+        /** Whether the preview of ``path`` with these overrides is running. */
+        self.runs = function (path, overrides) {
+            return self.running() && _.isEqual(self._started, {path: path, overrides: overrides});
+        };
+
         /** Start a preview of ``path`` with these overrides (dotted setting names). */
         self.start = function (path, overrides) {
+            // a preview still running is not wanted any more: it would hold the worker
+            if (self.running()) self.cancelPreview();
+            var started = (self._started = {path: path, overrides: overrides});
             self._stopPolling();
             self.error(undefined);
             self.running(true);
@@ -62,9 +72,14 @@
                 // the other intent's colour plan comes along for comparison
                 .preview(path, overrides, {compare_intents: true})
                 .done(function (data) {
-                    self._onJobState(data, path);
+                    if (started === self._started) {
+                        self._onJobState(data, path);
+                    } else if (data && data.job && data.status !== "done") {
+                        OctoPrint.plugins.impression.cancelPreview(data.job); // replaced
+                    }
                 })
                 .fail(function (xhr) {
+                    if (started !== self._started) return;
                     self.running(false);
                     self.error(UI.errorText(xhr));
                 });

@@ -127,6 +127,32 @@ $(function () {
             self.requestColors();
         };
 
+        /**
+         * Load ``stored`` (the settings as stored now) and keep what was edited here and
+         * not saved: a setting (or the palette) keeps its edit unless the store changed
+         * it from ``before`` (the settings as stored when the store began).
+         */
+        self.reloadStored = function (before, stored) {
+            var kept = _.filter(self.fields, function (field) {
+                return _.isEqual(getPath(before, field.key), getPath(stored, field.key));
+            });
+            var values = _.map(kept, function (field) {
+                return field.value();
+            });
+            var palette = _.isEqual(before.palette, stored.palette)
+                ? {inlets: self.inlets(), mixes: self.mixes(), measurements: self.measurements}
+                : undefined;
+            self.fromTree(stored);
+            _.each(kept, function (field, i) {
+                field.value(values[i]);
+            });
+            if (palette) {
+                self.measurements = palette.measurements;
+                self.inlets(palette.inlets);
+                self.mixes(palette.mixes);
+            }
+        };
+
         self.toTree = function () {
             var tree = {};
             _.each(self.fields, function (field) {
