@@ -55,10 +55,16 @@ from .core.config import (
     settings_to_dict,
 )
 from .core.errors import ConfigError
-from .slicer import PROFILE_KEYS, build_settings
+from .slicer import PROFILE_KEYS, SLICER_TYPE, build_settings, slicer_properties
 from .worker import WorkerCancelled, WorkerError
 
-__all__ = ["COMMANDS", "ImpressionApi", "SlicingEvents", "refuse_non_object_commands"]
+__all__ = [
+    "COMMANDS",
+    "ImpressionApi",
+    "SlicingEvents",
+    "refuse_non_object_commands",
+    "refuse_unusable_slice_targets",
+]
 
 COMMANDS: dict[str, list[str]] = {
     "colors": ["palette"],
@@ -430,6 +436,43 @@ def refuse_non_object_commands() -> Any:
         data = request.get_json()
     except Exception:  # not JSON at all: OctoPrint answers 400 itself
         return None
-    if not isinstance(data, dict):
+    if not isinstance(data, dict) or not isinstance(data.get("command", ""), str):
         api_error(400, gettext("Expected a JSON object with a command."))
+    return None
+
+
+def refuse_unusable_slice_targets() -> Any:
+    """A ``before_request`` handler: a slice by Impression into a name that is no G-code file gets 400.
+
+    OctoPrint's files API stores the slicer's output under the ``gcode`` (or
+    ``destination``) name it is given without looking at it: ``"good.png"``
+    would replace the uploaded picture by G-code, and a name such as
+    ``"../a.gcode"`` stops OctoPrint's slicing thread with the job left
+    "started" for ever.  The folder is the request's ``path``.
+    """
+    request = flask.request
+    if request.method != "POST" or request.endpoint != "api.gcodeFileCommand":
+        return None
+    data = request.get_json(silent=True)
+    if not isinstance(data, dict) or data.get("command") != "slice":
+        return None
+    if data.get("slicer") != SLICER_TYPE:
+        return None
+    key = "destination" if data.get("destination") else "gcode"
+    name = data.get(key)
+    if name in (None, ""):
+        return None  # OctoPrint names it after the picture
+    extensions = slicer_properties()["destination_extensions"]
+    ok = isinstance(name, str) and name.strip() == name and "/" not in name and "\\" not in name
+    stem, ext = os.path.splitext(name) if isinstance(name, str) else ("", "")
+    if not ok or not stem.strip(".") or ext.lower().lstrip(".") not in extensions:
+        api_error(
+            400,
+            gettext(
+                "The G-code file's name must be a file name ending in %(extensions)s "
+                '(the folder goes in "path"), not %(name)s.',
+                extensions=", ".join("." + e for e in extensions),
+                name=repr(name),
+            ),
+        )
     return None

@@ -16,7 +16,13 @@ from flask_babel import lazy_gettext as _lazy
 
 from . import settings as plugin_settings
 from .after_print import CancelRestore
-from .api import COMMANDS, ImpressionApi, SlicingEvents, refuse_non_object_commands
+from .api import (
+    COMMANDS,
+    ImpressionApi,
+    SlicingEvents,
+    refuse_non_object_commands,
+    refuse_unusable_slice_targets,
+)
 from .calibration_api import PHOTO_MAX_BYTES, CalibrationApi
 from .core.config import settings_to_dict
 from .core.errors import ConfigError
@@ -383,6 +389,7 @@ class ImpressionPlugin(
         return [
             plugin_settings.refuse_invalid_settings(self.stored_settings),
             refuse_non_object_commands,
+            refuse_unusable_slice_targets,
         ]
 
 

@@ -147,6 +147,35 @@ def test_a_corrupt_png_fails_with_a_reason_and_adds_no_gcode(
 
 
 @pytest.mark.parametrize(
+    "field, name",
+    [
+        ("gcode", "target.png"),  # the picture itself would become G-code
+        ("gcode", "../escape.gcode"),  # stopped OctoPrint's slicing thread
+        ("gcode", ".gcode"),
+        ("gcode", 5),
+        ("destination", "notes.txt"),
+    ],
+)
+def test_a_slice_into_a_name_that_is_no_gcode_file_is_refused_and_the_picture_stays(
+    octoprint_server: OctoPrintServer, tmp_path: Path, field: str, name: object
+) -> None:
+    from PIL import Image
+
+    picture = tmp_path / "target.png"
+    Image.new("RGB", (48, 32), (200, 120, 40)).save(picture)
+    octoprint_server.upload(picture, name="target/target.png")
+    before = octoprint_server.file_info("target/target.png")
+    r = octoprint_server.slice("target/target.png", **{field: name}, **SMALL)
+    assert r.status_code == 400, r.text
+    assert "G-code" in r.json()["error"] and "Traceback" not in r.text
+    after = octoprint_server.file_info("target/target.png")
+    assert after is not None and after["size"] == before["size"]
+    # A non-string command is refused the same way, not with a 500.
+    r = octoprint_server.api("POST", "/api/plugin/impression", json={"command": ["preview"]})
+    assert r.status_code == 400, r.text
+
+
+@pytest.mark.parametrize(
     "overrides, words",
     [
         ({"profile.image.k": 99}, ["image.k", "16"]),
