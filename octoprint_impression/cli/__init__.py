@@ -22,6 +22,7 @@ from ..core.errors import ImpressionError
 __all__ = [
     "COMMANDS",
     "UsageError",
+    "check_distinct_files",
     "check_input_file",
     "check_output_file",
     "count",
@@ -135,6 +136,49 @@ def check_output_file(path: str | None, what: str | None = None) -> None:
         raise UsageError(f"cannot write {label}: it is a directory")
 
 
+#: The files a command reads (argparse dests, with what the message calls them) and
+#: those it writes; every command's arguments use these names.
+INPUT_FILES = {
+    "image": "input image",
+    "photo": "photo",
+    "gcode": "G-code",
+    "recipes": "recipes",
+    "spools": "spool list",
+    "settings": "settings file",
+}
+OUTPUT_FILES = ("output", "preview", "stats", "json", "render", "render_first", "heatmap", "key",
+                "settings_out")  # fmt: skip
+
+
+def _same_file(a: str, b: str) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # one of them does not exist (yet)
+        return os.path.realpath(a) == os.path.realpath(b)
+
+
+def check_distinct_files(args: argparse.Namespace) -> None:
+    """Refuse an output that would overwrite an input or another output, before any work.
+
+    ``--settings-out`` may name the ``--settings`` file: it updates the settings in place
+    (written atomically once they are read).  ``-`` (standard input or output) is no file.
+    """
+
+    def named(dest: str) -> str | None:
+        value = getattr(args, dest, None)
+        return value if isinstance(value, str) and value not in ("", "-") else None
+
+    outputs = [(dest, named(dest)) for dest in OUTPUT_FILES if named(dest)]
+    for k, (dest, path) in enumerate(outputs):
+        if any(_same_file(path, other) for _, other in outputs[:k]):  # type: ignore[arg-type]
+            raise UsageError(f"every output must be a different file: {path} is named twice")
+        for source, label in INPUT_FILES.items():
+            given = named(source)
+            if given and not (dest, source) == ("settings_out", "settings"):
+                if _same_file(path, given):  # type: ignore[arg-type]
+                    raise UsageError(f"an output file must not overwrite the {label} {given}")
+
+
 def progress_printer(label: str) -> Callable[[float], None] | None:
     """A one-line progress bar on stderr when it is a terminal, else None."""
     if not sys.stderr.isatty():
@@ -186,6 +230,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     _add, run, _help = COMMANDS[args.command]
     try:
+        check_distinct_files(args)
         return run(args)
     except (ImpressionError, UsageError) as exc:
         sys.stderr.write(f"error: {exc}\n")

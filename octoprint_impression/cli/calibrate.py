@@ -169,12 +169,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_settings_arguments(p)
 
 
-def _distinct(*paths: str | None) -> None:
-    given = [os.path.abspath(p) for p in paths if p]
-    if len(set(given)) != len(given):
-        raise UsageError("every output must be a different file")
-
-
 def _write_json(path: str, data: Any) -> None:
     with atomic_output(path, "w") as fh:
         json.dump(data, fh, indent=2, ensure_ascii=False)
@@ -205,7 +199,6 @@ def _make_job(args: argparse.Namespace) -> CalibrationJob:
 def _run_print(args: argparse.Namespace) -> int:
     check_output_file(args.output, "G-code")
     check_output_file(args.key, "key")
-    _distinct(args.output, args.key)
     job = _make_job(args)
     try:
         stats = save_calibration(job, args.output, source_name=os.path.basename(args.output))
@@ -253,12 +246,8 @@ def _run_measure(args: argparse.Namespace) -> int:
         raise UsageError("give a PHOTO of the swatch card or --color NAME=COLOUR measurements")
     check_output_file(args.json, "JSON")
     check_output_file(args.settings_out, "settings")
-    _distinct(args.json, args.settings_out)
     if args.photo:
         check_input_file(args.photo)
-        outputs = {os.path.abspath(p) for p in (args.json, args.settings_out) if p}
-        if os.path.abspath(args.photo) in outputs:
-            raise UsageError("an output file must not overwrite the photo")
     settings = load_settings(args.settings, args.overrides)
     measured: dict[str, Any] = _parse_colors(args.colors)
     report: dict[str, Any] = {}

@@ -94,11 +94,6 @@ def run(args: argparse.Namespace) -> int:
     check_output_file(args.output, "G-code")
     check_output_file(args.preview, "preview")
     check_output_file(args.stats, "stats")
-    outputs = [p for p in (args.output, args.preview, args.stats) if p]
-    if len({os.path.abspath(p) for p in outputs}) != len(outputs):
-        raise UsageError("the G-code, preview and stats files must be different files")
-    if os.path.abspath(args.image) in {os.path.abspath(p) for p in outputs}:
-        raise UsageError("an output file must not overwrite the input image")
     settings = load_settings(
         args.settings,
         args.overrides,

@@ -142,3 +142,51 @@ def test_a_usage_error_is_answered_before_the_numeric_stack_loads(
     assert run.stderr.count("\n") == 1 and run.stderr.startswith("error: ")
     assert message in run.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["plan", "in.png", "--preview", "in.png"],
+        ["plan", "in.png", "--stats", "same", "--preview", "same"],
+        ["simulate", "x.gcode", "--render", "x.gcode"],
+        ["simulate", "x.gcode", "--image", "in.png", "--heatmap", "in.png"],
+        ["simulate", "x.gcode", "--json", "j", "--render", "./j"],
+        ["suggest", "in.png", "--spools", "spools.json", "--json", "in.png"],
+        ["suggest", "in.png", "--spools", "spools.json", "--json", "spools.json"],
+        ["convert", "in.png", "-o", "in.png"],
+        ["convert", "in.png", "-o", "printer.json", "--settings", "printer.json"],
+        ["calibrate", "swatches", "-o", "printer.json", "--settings", "printer.json"],
+        ["calibrate", "swatches", "-o", "card.gcode", "--key", "card.gcode"],
+    ],
+)
+def test_no_output_overwrites_an_input_or_another_output(
+    argv: list[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    from octoprint_impression.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    inputs = {"in.png": b"\x89PNG picture", "x.gcode": b"G1 X1\n", "spools.json": b"[]",
+              "printer.json": b"{}"}  # fmt: skip
+    for name, data in inputs.items():
+        (tmp_path / name).write_bytes(data)
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ")
+    assert "overwrite" in err[0] or "different file" in err[0]
+    # Nothing written, nothing changed.
+    assert sorted(os.listdir(tmp_path)) == sorted(inputs)
+    for name, data in inputs.items():
+        assert (tmp_path / name).read_bytes() == data
+
+
+def test_settings_out_may_update_the_settings_file_in_place(tmp_path: Path) -> None:
+    import argparse
+
+    from octoprint_impression.cli import check_distinct_files
+
+    settings = tmp_path / "printer.json"
+    settings.write_text("{}")
+    same = argparse.Namespace(photo=str(tmp_path / "card.jpg"), settings=str(settings),
+                              settings_out=str(settings), json=None)  # fmt: skip
+    check_distinct_files(same)  # no error: the documented in-place update
