@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import os
 import sys
 from typing import Any
@@ -89,6 +90,25 @@ def _floats(text: str) -> tuple[float, ...]:
     return _numbers(text, float, "lengths")
 
 
+def _mm(text: str, *, zero: bool) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value) or value < 0 or (value == 0 and not zero):
+        bound = "at least 0" if zero else "more than 0"
+        raise argparse.ArgumentTypeError(f"must be a length in mm {bound}, got {text}")
+    return value
+
+
+def _side_mm(text: str) -> float:
+    return _mm(text, zero=False)
+
+
+def _gap_mm(text: str) -> float:
+    return _mm(text, zero=True)
+
+
 def _step(text: str) -> float:
     try:
         step = float(text)
@@ -111,9 +131,9 @@ def _output_args(p: argparse.ArgumentParser) -> None:
 def _card_args(p: argparse.ArgumentParser, square_default: float | None) -> None:
     p.add_argument("--gamut", type=_step, metavar="STEP",
                    help="full-gamut card: every ratio on a grid of STEP (e.g. 0.25)")  # fmt: skip
-    p.add_argument("--square-mm", type=float, default=square_default,
+    p.add_argument("--square-mm", type=_side_mm, default=square_default,
                    help="square side (default 10 mm, 6 mm on a gamut card)")  # fmt: skip
-    p.add_argument("--gap-mm", type=float, default=1.0, help="gap between squares (default 1 mm)")
+    p.add_argument("--gap-mm", type=_gap_mm, default=1.0, help="gap between squares (default 1 mm)")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -254,8 +274,10 @@ def _run_measure(args: argparse.Namespace) -> int:
     grid_mixes: tuple[Any, ...] = ()
     if args.gamut is not None:
         # Typed or read: a gamut card's squares are named by the grid (C25+M75 …).
+        from ..core.calibration.swatches import check_gamut_fits
         from ..core.palette import gamut_mixes
 
+        check_gamut_fits(settings, args.gamut, args.square_mm or 6.0, args.gap_mm)
         grid_mixes = gamut_mixes(settings.palette, args.gamut)
     if args.photo:
         corners = parse_corners(args.corners) if args.corners else None

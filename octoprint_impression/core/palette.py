@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import itertools
+import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -226,6 +227,12 @@ def _grid_ratios(n_inlets: int, parts: int) -> list[tuple[int, ...]]:
         edges = (-1, *bars, parts + n_inlets - 1)
         out.append(tuple(edges[i + 1] - edges[i] - 1 for i in range(n_inlets)))
     return out
+
+
+def gamut_size(n_inlets: int, step: float) -> int:
+    """How many mixes :func:`gamut_mixes` gives for ``n_inlets`` inlets, without making them."""
+    parts = max(1, round(1.0 / step))
+    return math.comb(parts + n_inlets - 1, n_inlets - 1)
 
 
 def gamut_mixes(palette: PaletteParams, step: float) -> tuple[Mix, ...]:

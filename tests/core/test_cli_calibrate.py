@@ -216,3 +216,47 @@ def test_measure_a_gamut_card_refits_from_every_square(tmp_path, capsys):
     assert data["calibration"]["measured"] == 15
     assert data["calibration"]["leave_one_out"]["count"] == 15
     assert "leave one out" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        # 5,151 squares: counted and refused, where building them ran out of memory
+        (["swatches", "--gamut", "0.01"], ["5,151 squares", "bed"]),
+        (["swatches", "--gap-mm", "1e6"], ["does not fit", "bed"]),
+        (["swatches", "--square-mm", "nan"], ["--square-mm", "mm"]),
+        (["swatches", "--square-mm", "0"], ["--square-mm", "more than 0"]),
+        (["swatches", "--gap-mm", "nan"], ["--gap-mm", "at least 0"]),
+        (["measure", "--gamut", "0.01", "--color", "C=#112233"], ["squares", "bed"]),
+    ],
+)
+def test_a_card_that_cannot_be_printed_is_refused_before_any_work(
+    tmp_path, capsys, args: list[str], words: list[str]
+) -> None:
+    out = tmp_path / "card.gcode"
+    argv = ["calibrate", *args] + (["-o", str(out)] if args[0] != "measure" else [])
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # a usage error from the argument parser
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err
+    line = [ln for ln in err.splitlines() if ln.startswith("error: ")]
+    assert len(line) == 1 and "Traceback" not in err
+    for word in words:
+        assert word in line[0], line[0]
+    assert not out.exists()
+
+
+def test_five_inlets_at_a_fine_step_are_counted_not_built() -> None:
+    from octoprint_impression.core.calibration.swatches import check_gamut_fits
+    from octoprint_impression.core.errors import PlacementError
+
+    inlets = [{"name": n, "color": c} for n, c in
+              zip("CMYKW", ("#00a0e0", "#e0007a", "#ffe000", "#202020", "#f0f0f0"))]  # fmt: skip
+    mixes = [{"name": n, "ratios": [1 if i == k else 0 for i in range(5)]}
+             for k, n in enumerate("CMYKW")]  # fmt: skip
+    settings = settings_from_dict({"palette": {"inlets": inlets, "mixes": mixes}})
+    with pytest.raises(PlacementError, match="4,598,126 squares"):
+        check_gamut_fits(settings, 0.01, 6.0, 1.0)
+    check_gamut_fits(settings, 0.25, 6.0, 1.0)  # 35 squares fit

@@ -25,14 +25,21 @@ import numpy as np
 from .. import color
 from ..colorplan.model import NO_PAINT, ColorPlan
 from ..config import Mix, Settings
-from ..errors import ConfigError
+from ..errors import ConfigError, PlacementError
 from ..gcode.dialects import get_dialect
 from ..image.color_order import color_order
-from ..palette import gamut_mixes, plan_mixes, predict_lab
+from ..palette import gamut_mixes, gamut_size, plan_mixes, predict_lab
 from ..toolpath.planner import plan_toolpath
 from .job import CalibrationJob, bed_box, bed_transform
 
-__all__ = ["CardLayout", "SwatchSquare", "card_layout", "gamut_card", "swatch_card"]
+__all__ = [
+    "CardLayout",
+    "SwatchSquare",
+    "card_layout",
+    "check_gamut_fits",
+    "gamut_card",
+    "swatch_card",
+]
 
 #: The paper prints three layers: one is too brittle to take off the bed.
 CALIBRATION_LAYERS = 3
@@ -179,6 +186,8 @@ def card_layout(
     ------
     ConfigError
         No mixes, a square smaller than four lines, a negative gap.
+    PlacementError
+        The card is larger than the bed.
     """
     mixes = tuple(settings.palette.mixes if mixes is None else mixes)
     if not mixes:
@@ -193,11 +202,19 @@ def card_layout(
     if not 1 <= cols <= n:
         raise ConfigError("columns", f"must be within 1..{n}, got {cols}")
     rows = math.ceil(n / cols)
+    width = (cols * sq + (cols - 1) * gap) * pitch
+    height = (rows * sq + (rows - 1) * gap) * pitch
+    bed = settings.machine
+    if width > bed.bed_width_mm + 1e-6 or height > bed.bed_depth_mm + 1e-6:
+        # Before the predictions and the colour order: thousands of squares cost both.
+        raise PlacementError(
+            f"a {width:.0f}×{height:.0f} mm card of {n} squares does not fit the "
+            f"{bed.bed_width_mm:g}×{bed.bed_depth_mm:g} mm bed; use smaller squares or gaps"
+            + (" or other columns" if columns is not None else "")
+        )
 
     planned = plan_mixes(settings.palette, mixes)
     order = _order(np.array([m.lab for m in planned]))
-    width = (cols * sq + (cols - 1) * gap) * pitch
-    height = (rows * sq + (rows - 1) * gap) * pitch
     squares = []
     for i, m in enumerate(order):
         r, c = divmod(i, cols)
@@ -327,6 +344,33 @@ def swatch_card(
     return CalibrationJob(kind, toolpath, eff, tuple(key), tuple(comments), summary)
 
 
+def check_gamut_fits(settings: Settings, step: float, square_mm: float, gap_mm: float) -> None:
+    """Refuse a gamut card with more squares than fit the bed, before any mix is made.
+
+    A fine ratio step on five inlets is millions of mixes: counted, not built.
+
+    Raises
+    ------
+    PlacementError
+        More squares of ``square_mm`` (``gap_mm`` apart) than fit the bed.
+    """
+    n = gamut_size(len(settings.palette.inlets), step)
+    pitch = settings.print.line_width_mm / 2.0
+    side = (round(square_mm / pitch) + round(max(gap_mm, 0.0) / pitch)) * pitch
+    bed = settings.machine
+    if side <= 0:
+        return  # card_layout refuses the square itself
+    room = max(int((bed.bed_width_mm + gap_mm) // side), 1) * max(
+        int((bed.bed_depth_mm + gap_mm) // side), 1
+    )
+    if n > room:
+        raise PlacementError(
+            f"a ratio step of {step:g} gives {n:,} squares, and at most {room} of "
+            f"{square_mm:g} mm fit the {bed.bed_width_mm:g}×{bed.bed_depth_mm:g} mm bed; "
+            "use a larger step or smaller squares"
+        )
+
+
 def gamut_card(
     settings: Settings,
     *,
@@ -346,9 +390,12 @@ def gamut_card(
     ------
     ConfigError
         A step outside (0, 1]; more mixes than the dialect can hold.
+    PlacementError
+        More squares than fit the bed.
     """
     if not 0 < step <= 1:
         raise ConfigError("step", f"must be within (0, 1], got {step}")
+    check_gamut_fits(settings, step, square_mm, gap_mm)
     mixes = gamut_mixes(settings.palette, step)
     return swatch_card(
         settings,
