@@ -86,10 +86,13 @@ def load_settings(path: str | None, overrides: Sequence[str] = (), **extra: Any)
     data: dict[str, Any] = {}
     if path:
         try:
-            with open(path, encoding="utf-8") as fh:
+            # utf-8-sig: an editor's byte-order mark is no part of the settings
+            with open(path, encoding="utf-8-sig") as fh:
                 text = fh.read()
         except OSError as exc:
             raise UsageError(f"cannot read settings file {path}: {exc.strerror}") from None
+        except UnicodeDecodeError:
+            raise UsageError(f"settings file {path} is not UTF-8 text (save it as UTF-8)") from None
         try:
             if path.lower().endswith((".yaml", ".yml")):
                 import yaml
@@ -98,7 +101,14 @@ def load_settings(path: str | None, overrides: Sequence[str] = (), **extra: Any)
             else:
                 data = json.loads(text)
         except Exception as exc:  # any parse error is the user's file, not our bug
-            raise UsageError(f"settings file {path} is not valid JSON/YAML: {exc}") from None
+            # One line: a YAML error spans several, with carets under the text.
+            mark, problem = getattr(exc, "problem_mark", None), getattr(exc, "problem", None)
+            reason = (
+                f"line {mark.line + 1}, column {mark.column + 1}: {problem}"
+                if mark is not None and problem
+                else " ".join(str(exc).split())
+            )
+            raise UsageError(f"settings file {path} is not valid JSON/YAML: {reason}") from None
         if not isinstance(data, dict):
             raise UsageError(f"settings file {path} must hold a mapping")
     data = apply_overrides(data, list(overrides))

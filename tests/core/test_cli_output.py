@@ -190,3 +190,38 @@ def test_settings_out_may_update_the_settings_file_in_place(tmp_path: Path) -> N
     same = argparse.Namespace(photo=str(tmp_path / "card.jpg"), settings=str(settings),
                               settings_out=str(settings), json=None)  # fmt: skip
     check_distinct_files(same)  # no error: the documented in-place update
+
+
+@pytest.mark.parametrize(
+    "name, data, words",
+    [
+        ("u16.yaml", "image:\n  k: 4\n".encode("utf-16"), ["not UTF-8"]),
+        ("bad.yaml", b"image:\n  k: [4\n", ["line 3, column 1", "expected"]),
+    ],
+)
+def test_a_settings_file_that_cannot_be_read_gives_one_error_line(
+    name: str, data: bytes, words: list[str], tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    from octoprint_impression.cli import main
+
+    settings = tmp_path / name
+    settings.write_bytes(data)
+    out = tmp_path / "x.gcode"
+    image = tmp_path / "in.png"
+    Image.new("RGB", (8, 8), (10, 20, 30)).save(image)
+    assert main(["convert", str(image), "-o", str(out), "--settings", str(settings)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: settings file")
+    for word in words:
+        assert word in err[0]
+    assert not out.exists()
+
+
+def test_a_settings_file_with_a_byte_order_mark_is_read(tmp_path: Path) -> None:
+    from octoprint_impression.cli import load_settings
+
+    for name in ("bom.json", "bom.yaml"):
+        path = tmp_path / name
+        text = '{"image": {"k": 4}}' if name.endswith("json") else "image:\n  k: 4\n"
+        path.write_bytes(b"\xef\xbb\xbf" + text.encode())
+        assert load_settings(str(path)).image.k == 4
