@@ -31,6 +31,7 @@ from __future__ import annotations
 import contextlib
 import datetime as _dt
 import json
+import math
 import os
 import tempfile
 from typing import Any, NoReturn
@@ -82,8 +83,11 @@ def _grid_mix(value: Any) -> bool:
     return (
         isinstance(ratios, list)
         and 2 <= len(ratios) <= 5
-        and all(isinstance(r, (int, float)) and not isinstance(r, bool) and r >= 0 for r in ratios)
-        and sum(ratios) > 0
+        and all(
+            isinstance(r, (int, float)) and not isinstance(r, bool) and 0 <= r < math.inf
+            for r in ratios
+        )
+        and 0 < sum(ratios) < math.inf  # 1e308 twice is no ratio either
     )
 
 
@@ -311,6 +315,19 @@ class CalibrationApi:
         if not isinstance(mixes, list) or not all(_grid_mix(m) for m in mixes):
             api_error(400, gettext("mixes: expected a list of {name, ratios}"))
         settings = self._current()
+        inlets = len(settings.palette.inlets)
+        for mix in mixes:
+            if len(mix["ratios"]) != inlets:
+                api_error(
+                    400,
+                    gettext(
+                        "%(name)s has %(count)d ratios, but the palette has %(inlets)d inlets: "
+                        "the card was made for other filaments; make a new card",
+                        name=mix["name"],
+                        count=len(mix["ratios"]),
+                        inlets=inlets,
+                    ),
+                )
         body = self._plugin.run_worker_job(
             "calibration_measure",
             {

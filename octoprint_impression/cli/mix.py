@@ -91,6 +91,14 @@ def _check_hex(value: Any, where: str) -> str:
     return value.strip().lower()
 
 
+def _check_sum(ratios: tuple[float, ...] | list[float], where: str) -> None:
+    total = sum(ratios)
+    if total <= 0:
+        raise UsageError(f"{where}: the ratios are all zero")
+    if not math.isfinite(total):
+        raise UsageError(f"{where}: the ratios add up beyond any number; scale them down")
+
+
 def _check_ratio(value: Any, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise UsageError(f"{where}: ratio {value!r} is not a number")
@@ -109,8 +117,7 @@ def _palette_recipe(obj: dict[str, Any], where: str, palette: PaletteParams | No
     if not isinstance(values, list) or len(values) != n:
         raise UsageError(f"{where}: 'ratios' must be a list of {n} numbers, one per inlet")
     ratios = tuple(_check_ratio(v, f"{where}: ratios[{j}]") for j, v in enumerate(values))
-    if sum(ratios) <= 0:
-        raise UsageError(f"{where}: the ratios are all zero")
+    _check_sum(ratios, where)
     return tuple(i.color.lower() for i in palette.inlets), ratios
 
 
@@ -129,8 +136,7 @@ def _recipe(obj: Any, where: str, palette: PaletteParams | None = None) -> Recip
             raise UsageError(f"{where}: combinations[{j}] must be an object with hex and ratio")
         hexes.append(_check_hex(c.get("hex"), f"{where}: combinations[{j}]"))
         ratios.append(_check_ratio(c.get("ratio"), f"{where}: combinations[{j}]"))
-    if sum(ratios) <= 0:
-        raise UsageError(f"{where}: the ratios are all zero")
+    _check_sum(ratios, where)
     return tuple(hexes), tuple(ratios)
 
 
@@ -232,9 +238,10 @@ def _one(args: argparse.Namespace) -> int:
         except ValueError:
             raise UsageError(f"--ratio {i + 1}: {text!r} is not a number") from None
         ratios.append(_check_ratio(value, f"--ratio {i + 1}"))
-    if sum(ratios) <= 0:
-        raise UsageError("the ratios are all zero")
-    palette = load_settings(args.settings, args.overrides).palette if args.settings else None
+    _check_sum(ratios, "--ratio")
+    palette = None
+    if args.settings or args.overrides:  # as for a recipes file
+        palette = load_settings(args.settings, args.overrides).palette
     lab = predict_recipes([(hexes, tuple(ratios))], palette)[0]
     from ..core import color
 

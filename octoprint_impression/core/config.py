@@ -490,11 +490,14 @@ def _check_palette(palette: PaletteParams) -> None:
             raise ConfigError(where, "ratios must not be negative")
         if sum(mix.ratios) <= 0:
             raise ConfigError(where, "at least one ratio must be above zero")
+        if not math.isfinite(sum(mix.ratios)):
+            raise ConfigError(where, "the ratios add up beyond any number; scale them down")
         if not mix.name.strip():
             raise ConfigError(f"palette.mixes[{i}].name", "must not be empty")
     for i, mix in enumerate(palette.measurements):
         where = f"palette.measurements[{i}]"
-        if len(mix.ratios) != n or any(r < 0 for r in mix.ratios) or sum(mix.ratios) <= 0:
+        total = sum(mix.ratios)
+        if len(mix.ratios) != n or any(r < 0 for r in mix.ratios) or not 0 < total < math.inf:
             raise ConfigError(f"{where}.ratios", f"needs {n} non-negative ratios, not all zero")
         if not mix.measured_color:
             raise ConfigError(f"{where}.measured_color", "a measurement needs its colour")

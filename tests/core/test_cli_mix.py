@@ -76,6 +76,10 @@ def test_predicts_a_file_and_passes_other_keys_through(tmp_path):
         ),  # fmt: skip
         ('{"combinations": [{"hex": "#123456", "ratio": "half"}]}', "not a number"),
         ('{"combinations": []}', "non-empty list"),
+        (
+            '{"combinations": [{"hex": "#123456", "ratio": 1e308}, {"hex": "#654321", "ratio": 1e308}]}',
+            "scale them down",
+        ),  # fmt: skip
         ("[1, 2]", "JSON object"),
     ],
 )
@@ -111,6 +115,10 @@ def test_one_mix_for_a_person():
         (["--inlet", "blue", "--ratio", "1"], "not a hex colour"),
         (["--inlet", "#00a0e0", "--ratio", "-2"], ">= 0"),
         (["--inlet", "#00a0e0", "--ratio", "0"], "all zero"),
+        (
+            ["--inlet", "#00a0e0", "--inlet", "#e0007a", "--ratio", "1e308", "--ratio", "1e308"],
+            "scale them down",
+        ),  # fmt: skip
         ([], "at least one --inlet"),
         (["missing.jsonl", "-o", "out.jsonl"], "no such file"),
     ],

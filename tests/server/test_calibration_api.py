@@ -159,6 +159,23 @@ def test_typed_colours_are_stored_with_the_date_and_compared(
     assert {row["name"]: row["delta_e00"] for row in state["measured"]}[b] == rows[b]["delta_e00"]
 
 
+@pytest.mark.parametrize("ratios", [[0.25, 0.75], [1, 1, 0, 0, 0], [1e308, 1e308, 0]])
+def test_a_card_square_for_other_filaments_is_refused_readably(
+    octoprint_server: OctoPrintServer, ratios: list[float]
+) -> None:
+    # A gamut card printed for another palette (other inlets), measured afterwards.
+    before = plugin_settings(octoprint_server)
+    r = command(
+        octoprint_server,
+        command="calibration_measure",
+        colors={"C25+M75": "#123456"},
+        mixes=[{"name": "C25+M75", "ratios": ratios}],
+    )
+    assert r.status_code == 400, r.text
+    assert "C25+M75" in r.json()["error"] or "ratios" in r.json()["error"]
+    assert plugin_settings(octoprint_server) == before
+
+
 def test_refit_stores_new_inlet_colours(octoprint_server: OctoPrintServer) -> None:
     settings = plugin_settings(octoprint_server)
     first = settings["palette"]["mixes"][0]["name"]
