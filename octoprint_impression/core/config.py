@@ -19,7 +19,7 @@ from typing import Any, Optional, get_args, get_origin, get_type_hints
 
 from .errors import ConfigError
 from .overrides import apply_overrides
-from .ratios import parse_ratios
+from .ratios import parse_ratios, ratios_problem
 
 # The dataclass fields say Optional[X], not `X | None`: _from_dict resolves them with
 # typing.get_type_hints, which evaluates the annotation strings and fails on Python 3.9.
@@ -483,21 +483,14 @@ def _check_palette(palette: PaletteParams) -> None:
     if not palette.mixes:
         raise ConfigError("palette.mixes", "at least one mix is needed")
     for i, mix in enumerate(palette.mixes):
-        where = f"palette.mixes[{i}].ratios"
-        if len(mix.ratios) != n:
-            raise ConfigError(where, f"needs one ratio per inlet ({n}), got {len(mix.ratios)}")
-        if any(r < 0 for r in mix.ratios):
-            raise ConfigError(where, "ratios must not be negative")
-        if sum(mix.ratios) <= 0:
-            raise ConfigError(where, "at least one ratio must be above zero")
-        if not math.isfinite(sum(mix.ratios)):
-            raise ConfigError(where, "the ratios add up beyond any number; scale them down")
+        problem = ratios_problem(mix.ratios, n)
+        if problem:
+            raise ConfigError(f"palette.mixes[{i}].ratios", problem)
         if not mix.name.strip():
             raise ConfigError(f"palette.mixes[{i}].name", "must not be empty")
     for i, mix in enumerate(palette.measurements):
         where = f"palette.measurements[{i}]"
-        total = sum(mix.ratios)
-        if len(mix.ratios) != n or any(r < 0 for r in mix.ratios) or not 0 < total < math.inf:
+        if ratios_problem(mix.ratios, n):
             raise ConfigError(f"{where}.ratios", f"needs {n} non-negative ratios, not all zero")
         if not mix.measured_color:
             raise ConfigError(f"{where}.measured_color", "a measurement needs its colour")

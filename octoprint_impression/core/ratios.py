@@ -15,7 +15,7 @@ from typing import Optional
 
 from .errors import ConfigError
 
-__all__ = ["RATIO_DIGITS", "format_ratios", "normalised_ratios", "parse_ratios"]
+__all__ = ["RATIO_DIGITS", "format_ratios", "normalised_ratios", "parse_ratios", "ratios_problem"]
 
 #: Decimals of a mix factor (0.1 %: finer than Marlin's 8-bit AVR mixer).
 RATIO_DIGITS = 3
@@ -23,6 +23,23 @@ RATIO_DIGITS = 3
 #: Ratios are separated by colons (RepRapFirmware's and Kalico's own notation), commas or
 #: blanks; a decimal comma would be ambiguous, so only the point is a decimal separator.
 _SEPARATORS = re.compile(r"\s*[:,;]\s*|\s+")
+
+
+def ratios_problem(ratios: Sequence[float], n_inlets: int) -> Optional[str]:
+    """What is wrong with a mix's ``ratios`` for ``n_inlets`` inlets, or None.
+
+    >>> ratios_problem((1e308, 1e308, 0), 3)
+    'the ratios add up beyond any number; scale them down'
+    """
+    if len(ratios) != n_inlets:
+        return f"needs one ratio per inlet ({n_inlets}), got {len(ratios)}"
+    if any(r < 0 for r in ratios):
+        return "ratios must not be negative"
+    if sum(ratios) <= 0:
+        return "at least one ratio must be above zero"
+    if not math.isfinite(sum(ratios)):
+        return "the ratios add up beyond any number; scale them down"
+    return None
 
 
 def parse_ratios(text: str, n_inlets: int) -> Optional[tuple[float, ...]]:
