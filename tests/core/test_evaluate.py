@@ -186,13 +186,20 @@ def test_cli_writes_figures_and_renders(files, capsys):
         (["{g}", "--chamber-mm3", "-1"], "--chamber-mm3"),
         (["{g}", "--set", "palette.mixes=3"], "palette.mixes"),
         (["{empty}"], "extrudes no painting"),
+        # one extruding move edited far off the bed: the render would be millions of px wide
+        (["{far}"], "move off the bed"),
     ],
 )
 def test_cli_bad_input_is_one_error_line_and_no_output(files, capsys, argv, message):
     d, g, _src, _cfg = files
     empty = d / "empty.gcode"
     empty.write_text("G28\nG1 X10\n")
-    args = [a.format(g=g, d=d, empty=empty) for a in argv]
+    far = d / "far.gcode"
+    lines = g.read_text().splitlines()
+    at = next(i for i, line in enumerate(lines) if line.startswith("G1 X") and " E" in line)
+    lines[at] = "G1 X900000 Y100 E0.5 F2400"
+    far.write_text("\n".join(lines) + "\n")
+    args = [a.format(g=g, d=d, empty=empty, far=far) for a in argv]
     code = main(["simulate", *args, "--render", str(d / "r.png")])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2

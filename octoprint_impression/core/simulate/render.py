@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import PlacementError
+
 __all__ = ["Grid", "rasterise"]
 
 #: Refuse renders beyond this many pixels per side.
@@ -45,7 +47,12 @@ class Grid:
         w = max(1, int(np.ceil((x1 - x0) * px_per_mm - 1e-9)))
         h = max(1, int(np.ceil((y1 - y0) * px_per_mm - 1e-9)))
         if max(w, h) > _MAX_PIXELS_PER_SIDE:
-            raise ValueError(f"a {w}×{h} px render is too large; lower the resolution")
+            # Most often a move far off the painting (an edited or foreign G-code file).
+            raise PlacementError(
+                f"the printed moves span X {x0:.0f}..{x1:.0f}, Y {y0:.0f}..{y1:.0f} mm: "
+                f"a {w}×{h} px render at {px_per_mm:g} px/mm is too large; "
+                "look for a move off the bed, or lower the resolution"
+            )
         return cls(float(x0), float(y1), w, h, float(px_per_mm))
 
     @property
