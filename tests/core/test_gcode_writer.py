@@ -26,7 +26,7 @@ from harness.gcode import Job, Move, read_gcode
 from harness.toolpaths import CM, C, Y, polyline, sample_toolpath, straight, toolpath
 from octoprint_impression.core.config import Settings, settings_from_dict
 from octoprint_impression.core.errors import Cancelled, ConfigError, PlacementError
-from octoprint_impression.core.gcode.writer import SHORT_HOP_MM, write_gcode
+from octoprint_impression.core.gcode.writer import SHORT_HOP_MM, check_settings, write_gcode
 from octoprint_impression.core.progress import Progress
 from octoprint_impression.core.toolpath.model import (
     MAX_WIPE_SHARE,
@@ -431,6 +431,21 @@ def test_temperatures_above_the_machine_limit_are_refused():
     too_hot = replace(s, print=replace(s.print, nozzle_temp_c=280.0))
     with pytest.raises(ConfigError, match="max_temp_c"):
         write(sample_toolpath(), too_hot)
+
+
+@pytest.mark.parametrize(
+    "field, template",
+    [
+        ("start_gcode", "G28\nM104 S999\nM140 S60"),
+        ("start_gcode", "M190 R300 ; the bed"),
+        ("end_gcode", "G10 P0 S290 R150"),  # RepRapFirmware's tool temperatures
+    ],
+)
+def test_a_template_hotter_than_the_machine_limit_is_refused(field, template):
+    with pytest.raises(ConfigError, match="max_temp_c") as info:
+        write(sample_toolpath(), _settings(machine={field: template}))
+    assert info.value.field == f"machine.{field}"
+    check_settings(_settings(machine={field: "M104 S{nozzle_temp_c}\nG10 S1\nM104 S0"}))
 
 
 @pytest.mark.parametrize(

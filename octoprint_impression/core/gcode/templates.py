@@ -6,6 +6,7 @@ the writer (:mod:`.writer`) for its header and its start and end sections.
 
 from __future__ import annotations
 
+import re
 import string
 import unicodedata
 from collections.abc import Mapping
@@ -43,7 +44,9 @@ def _number(value: float) -> int | float:
     return int(value) if float(value).is_integer() else float(value)
 
 
-def render_template(template: str, values: Mapping[str, Any], field: str) -> list[str]:
+def render_template(
+    template: str, values: Mapping[str, Any], field: str, max_temp_c: float | None = None
+) -> list[str]:
     """Fill ``{placeholder}`` fields of a G-code template and split it into lines.
 
     Parameters
@@ -54,6 +57,9 @@ def render_template(template: str, values: Mapping[str, Any], field: str) -> lis
         Placeholder values (:func:`template_values`).
     field
         Setting name for error messages, e.g. ``"machine.start_gcode"``.
+    max_temp_c
+        When given, a heater command of the template (``M104 S…``, ``M140``, ``M568``,
+        ``G10`` …) above it is refused, as the print settings' temperatures are.
 
     Raises
     ------
@@ -80,6 +86,8 @@ def render_template(template: str, values: Mapping[str, Any], field: str) -> lis
         line = line.strip()
         if line:
             lines.append(line)
+    if max_temp_c is not None:
+        _check_template_temperatures(lines, max_temp_c, field)
     return lines
 
 
@@ -121,5 +129,22 @@ def check_settings(settings: Settings) -> None:
     """
     check_temperatures(settings)
     values = template_values(settings, settings.print.layers, "")
-    render_template(settings.machine.start_gcode, values, "machine.start_gcode")
-    render_template(settings.machine.end_gcode, values, "machine.end_gcode")
+    m = settings.machine
+    render_template(m.start_gcode, values, "machine.start_gcode", m.max_temp_c)
+    render_template(m.end_gcode, values, "machine.end_gcode", m.max_temp_c)
+
+
+#: Commands that set a heater (Marlin, RepRapFirmware, Kalico) and the words holding
+#: a temperature: the templates' own numbers are held to ``machine.max_temp_c`` too.
+_HEATERS = re.compile(r"^(?:M104|M109|M140|M190|M141|M191|M568|G10)\b", re.IGNORECASE)
+_TEMPERATURE = re.compile(r"\b[SR](-?\d+(?:\.\d*)?)", re.IGNORECASE)
+
+
+def _check_template_temperatures(lines: list[str], max_temp_c: float, where: str) -> None:
+    for line in lines:
+        code = line.split(";", 1)[0].strip()
+        if not _HEATERS.match(code):
+            continue
+        for word in _TEMPERATURE.findall(code):
+            if float(word) > max_temp_c:
+                raise ConfigError(where, f"{code!r} exceeds machine.max_temp_c ({max_temp_c:g} °C)")

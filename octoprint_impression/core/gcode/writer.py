@@ -377,8 +377,9 @@ class GcodeWriter:
         """Write the whole job; returns its statistics."""
         tp, p = self.tp, self.s.print
         values = template_values(self.s, len(tp.layers), self.source_name)
-        start_lines = render_template(self.s.machine.start_gcode, values, "machine.start_gcode")
-        end_lines = render_template(self.s.machine.end_gcode, values, "machine.end_gcode")
+        m = self.s.machine
+        start_lines = render_template(m.start_gcode, values, "machine.start_gcode", m.max_temp_c)
+        end_lines = render_template(m.end_gcode, values, "machine.end_gcode", m.max_temp_c)
         progress.check()
 
         flat = [(li, si) for li, layer in enumerate(tp.layers) for si in range(len(layer.sections))]
