@@ -366,13 +366,18 @@ class CalibrationApi:
                 break
         if not name or not path or not os.path.isfile(path):
             api_error(400, gettext("photo: no photo uploaded"))
+
+        # OctoPrint keeps the upload under a temporary name: messages name the user's file.
+        def named(exc: Exception) -> str:
+            return str(exc).replace(os.path.basename(path), os.path.basename(name))
+
         try:
             return self._measure_photo(path, form)
-        except ConfigError as exc:
-            api_error(400, str(exc))
-        except ImpressionError as exc:
-            api_error(400, str(exc))
-        except (WorkerError, WorkerCancelled) as exc:
+        except ImpressionError as exc:  # ConfigError too
+            api_error(400, named(exc))
+        except WorkerError as exc:
+            worker_error(WorkerError(named(exc), exc.internal))
+        except WorkerCancelled as exc:
             worker_error(exc)
 
     def _card_layout(self) -> tuple[dict[str, Any] | None, str]:

@@ -275,6 +275,16 @@ def test_the_photo_route_needs_the_preview_permission(
         assert r.status_code in (401, 403), r.text
 
 
+def test_a_photo_that_is_no_picture_is_named_by_its_own_name(
+    octoprint_server: OctoPrintServer,
+) -> None:
+    files = {"photo": ("my card.png", b"these are notes, not a photograph", "image/png")}
+    r = octoprint_server.api("POST", "/plugin/impression/calibration/photo", files=files)
+    assert r.status_code == 400, r.text
+    error = r.json()["error"]
+    assert "my card.png" in error and ".tmp" not in error
+
+
 def _preview_mix_rgb(server: OctoPrintServer, photo_png: Path, width_mm: int) -> dict[str, str]:
     """The colours the Impression tab's preview gives the paper's six mixes."""
     server.upload(photo_png, name="calibration/preview.png")
