@@ -567,6 +567,21 @@ def test_slice_from_preview_tab_adds_gcode(
     assert abs(info["gcodeAnalysis"]["estimatedPrintTime"] - previewed_s) < 1.0
 
 
+def test_a_gcode_name_octoprint_sanitises_still_ends_the_slice(
+    page: Any, octoprint_server: Any, uploaded_image: str
+) -> None:
+    # OctoPrint stores "odd?name.gcode" as "oddname.gcode": its events carry that name.
+    choose_image(page, uploaded_image)
+    page.fill("#impression_job_width", "40")
+    page.dispatch_event("#impression_job_width", "change")
+    page.fill("#impression_gcode_name", "odd?name")
+    page.click(".impression-slice-button")
+    done = page.locator(".impression-slice .alert-success")
+    done.wait_for(timeout=SLICE_TIMEOUT_MS)
+    assert "oddname.gcode" in done.inner_text()
+    assert octoprint_server.file_info("oddname.gcode") is not None
+
+
 def test_slice_and_print_from_preview_tab_prints_on_the_virtual_printer(
     page: Any, octoprint_server: Any, uploaded_image: str
 ) -> None:

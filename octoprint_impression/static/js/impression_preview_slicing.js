@@ -130,6 +130,11 @@
                     path: target.folder || undefined,
                     print: andPrint === true
                 })
+                .done(function (body) {
+                    // OctoPrint may store it under a sanitised name ("a?.gcode" as "a.gcode"),
+                    // which its slicing events then carry
+                    if (body && body.path && self.slicing()) self.sliceTarget(body.path);
+                })
                 .fail(function (xhr) {
                     self.slicing(false);
                     self.sliceError(UI.errorText(xhr));
