@@ -123,6 +123,8 @@ def count(n: int, singular: str, plural: str | None = None) -> str:
 
 def check_input_file(path: str) -> None:
     """Refuse a missing or unreadable input early, with a clear message."""
+    if os.path.isdir(path):
+        raise UsageError(f"{path} is a directory, not a file")
     if not os.path.isfile(path):
         raise UsageError(f"no such file: {path}")
     if not os.access(path, os.R_OK):
@@ -137,6 +139,8 @@ def check_output_file(path: str | None, what: str | None = None) -> None:
     if path is None:
         return
     label = f"{what} {path}" if what else path
+    if not path.strip() or path.endswith(("/", os.sep)):
+        raise UsageError(f"cannot write {label.strip() or 'output'}: give a file name")
     directory = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(directory):
         raise UsageError(f"cannot write {label}: no such directory")

@@ -225,3 +225,23 @@ def test_a_settings_file_with_a_byte_order_mark_is_read(tmp_path: Path) -> None:
         text = '{"image": {"k": 4}}' if name.endswith("json") else "image:\n  k: 4\n"
         path.write_bytes(b"\xef\xbb\xbf" + text.encode())
         assert load_settings(str(path)).image.k == 4
+
+
+def test_an_output_that_is_no_file_name_and_a_directory_as_input_are_refused_first(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    from octoprint_impression.cli import main
+
+    image = tmp_path / "in.png"
+    Image.new("RGB", (8, 8), (10, 20, 30)).save(image)
+    (tmp_path / "adir").mkdir()
+    cases = [
+        (["convert", str(image), "-o", ""], "give a file name"),
+        (["convert", str(image), "-o", str(tmp_path / "newdir") + "/"], "give a file name"),
+        (["convert", str(tmp_path / "adir"), "-o", str(tmp_path / "x.gcode")], "is a directory"),
+    ]
+    for argv, words in cases:
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("error: ") and words in err[0], err
+    assert sorted(os.listdir(tmp_path)) == ["adir", "in.png"]
