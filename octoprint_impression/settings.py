@@ -157,7 +157,7 @@ def validate_update(stored: dict[str, Any] | None, update: Any) -> Settings:
         Naming the first offending field.
     """
     if not isinstance(update, dict):
-        raise ConfigError("plugins.impression", "must be a mapping")
+        raise ConfigError("", "must be a mapping")  # the caller names plugins.impression
     _check_plugin_part(_plugin_part(update))
     return settings_from_dict(_merge(effective_tree(stored), _core_part(update)))
 
@@ -313,7 +313,11 @@ def refuse_invalid_settings(get_stored: Any) -> Any:
             from .api_errors import api_error
 
             api_error(
-                400, gettext("Settings not saved: %(error)s", error=f"plugins.impression.{exc}")
+                400,
+                gettext(
+                    "Settings not saved: %(error)s",
+                    error="plugins.impression" + (f".{exc}" if exc.field else f": {exc.message}"),
+                ),
             )
         return None
 

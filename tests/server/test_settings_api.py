@@ -60,6 +60,17 @@ def test_invalid_settings_are_refused_with_the_field_named(
     assert appearance["name"] != "refused-together"
 
 
+def test_a_plugin_tree_that_is_no_mapping_is_refused_naming_it_once(
+    octoprint_server: OctoPrintServer,
+) -> None:
+    before = _stored(octoprint_server)
+    r = octoprint_server.api("POST", "/api/settings", json={"plugins": {"impression": 5}})
+    assert r.status_code == 400, r.text
+    assert "plugins.impression: must be a mapping" in r.json()["error"]
+    assert "plugins.impression.plugins" not in r.json()["error"]
+    assert _stored(octoprint_server) == before
+
+
 def test_valid_settings_are_saved_and_read_back(octoprint_server: OctoPrintServer) -> None:
     before = _stored(octoprint_server)
     tree = copy.deepcopy(before)
