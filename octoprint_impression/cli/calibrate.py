@@ -109,6 +109,15 @@ def _gap_mm(text: str) -> float:
     return _mm(text, zero=True)
 
 
+def _iso_date(text: str) -> str:
+    import datetime
+
+    try:
+        return datetime.date.fromisoformat(text.strip()).isoformat()
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a date as YYYY-MM-DD") from None
+
+
 def _step(text: str) -> float:
     try:
         step = float(text)
@@ -185,7 +194,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="refit the mixing model (inlet colours) to the measured mixes")  # fmt: skip
     p.add_argument("--settings-out", metavar="FILE",
                    help="write the settings (JSON) with the measured colours stored")  # fmt: skip
-    p.add_argument("--date", help="measurement date to store (default: today)")
+    p.add_argument(
+        "--date", type=_iso_date, help="measurement date to store, YYYY-MM-DD (default: today)"
+    )
     add_settings_arguments(p)
 
 

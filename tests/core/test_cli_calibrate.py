@@ -228,6 +228,7 @@ def test_measure_a_gamut_card_refits_from_every_square(tmp_path, capsys):
         (["swatches", "--square-mm", "0"], ["--square-mm", "more than 0"]),
         (["swatches", "--gap-mm", "nan"], ["--gap-mm", "at least 0"]),
         (["measure", "--gamut", "0.01", "--color", "C=#112233"], ["squares", "bed"]),
+        (["measure", "--color", "C=#112233", "--date", "notadate"], ["--date", "YYYY-MM-DD"]),
     ],
 )
 def test_a_card_that_cannot_be_printed_is_refused_before_any_work(
