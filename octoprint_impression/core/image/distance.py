@@ -20,9 +20,15 @@ def exact_edt(pad: np.ndarray) -> np.ndarray:
     that close to a whole number, scipy answers instead.  ``pad``'s border
     must be outside (OpenCV does not count beyond the array as outside).
     """
-    d32 = cv2.distanceTransform(pad.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    square = d32.astype(np.float64) ** 2
+    square = cv2.distanceTransform(pad.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE).astype(
+        np.float64
+    )
+    # In place, two grids at a time: this runs beside the toolpath's largest arrays.
+    np.multiply(square, square, out=square)
     whole = np.rint(square)
-    if np.abs(square - whole).max(initial=0.0) > 0.25:
+    np.subtract(square, whole, out=square)
+    np.abs(square, out=square)
+    if square.max(initial=0.0) > 0.25:
         return ndimage.distance_transform_edt(pad)
-    return np.sqrt(whole)
+    del square
+    return np.sqrt(whole, out=whole)
