@@ -460,19 +460,53 @@ def refuse_unusable_slice_targets() -> Any:
         return None
     key = "destination" if data.get("destination") else "gcode"
     name = data.get(key)
+    folder = data.get("path")
+    if name in (None, "") and not folder:
+        return None  # OctoPrint names it after the picture, in the picture's folder
     if name in (None, ""):
-        return None  # OctoPrint names it after the picture
+        name = os.path.splitext(
+            posixpath.basename(
+                request.view_args.get("filename") or request.view_args.get("path") or ""
+            )
+        )[0]
+        name += "." + slicer_properties()["destination_extensions"][0]
+    storage = request.view_args.get("target") or request.view_args.get("storage") or "local"
+    problem = _slice_target_problem(storage, name, folder)
+    if problem:
+        api_error(400, problem)
+    return None
+
+
+def _slice_target_problem(storage: str, name: Any, folder: Any) -> str | None:
+    """Why OctoPrint could not store a slice as ``name`` in ``folder``, or None.
+
+    Judged on the name OctoPrint itself would store (its own join, canonical
+    form and sanitising: ``"?.gcode"`` would become ``"gcode"``, no G-code file),
+    and the folder it would resolve (``".."`` is outside its storage).
+    """
+    import octoprint.server
+
     extensions = slicer_properties()["destination_extensions"]
-    ok = isinstance(name, str) and name.strip() == name and "/" not in name and "\\" not in name
-    stem, ext = os.path.splitext(name) if isinstance(name, str) else ("", "")
-    if not ok or not stem.strip(".") or ext.lower().lstrip(".") not in extensions:
-        api_error(
-            400,
-            gettext(
-                "The G-code file's name must be a file name ending in %(extensions)s "
-                '(the folder goes in "path"), not %(name)s.',
-                extensions=", ".join("." + e for e in extensions),
-                name=repr(name),
-            ),
+    wanted = gettext(
+        "The G-code file's name must be a file name ending in %(extensions)s, not %(name)s.",
+        extensions=", ".join("." + e for e in extensions),
+        name=repr(name),
+    )
+    if not isinstance(name, str) or not name.strip() or "/" in name or "\\" in name:
+        return wanted
+    if folder is not None and not isinstance(folder, str):
+        return gettext("path: expected the name of a folder")
+    files = octoprint.server.fileManager
+    try:
+        full = files.join_path(storage, folder, name) if folder else name
+        canon_folder, canon_name = files.canonicalize(storage, full)
+        stored = files.sanitize_name(storage, canon_name)
+        files.sanitize(
+            storage, files.join_path(storage, canon_folder, stored) if canon_folder else stored
         )
+    except (ValueError, KeyError, AttributeError) as exc:  # outside the storage, or no such storage
+        return gettext("The G-code file cannot be stored there: %(error)s", error=str(exc))
+    stem, ext = os.path.splitext(stored)
+    if not stem.strip(".") or ext.lower().lstrip(".") not in extensions:
+        return wanted
     return None

@@ -175,12 +175,13 @@ def check_distinct_files(args: argparse.Namespace) -> None:
     """Refuse an output that would overwrite an input or another output, before any work.
 
     ``--settings-out`` may name the ``--settings`` file: it updates the settings in place
-    (written atomically once they are read).  ``-`` (standard input or output) is no file.
+    (written atomically once they are read).  No command reads standard input or writes
+    standard output for a file argument, so ``-`` is a file like any other.
     """
 
     def named(dest: str) -> str | None:
         value = getattr(args, dest, None)
-        return value if isinstance(value, str) and value not in ("", "-") else None
+        return value if isinstance(value, str) and value else None
 
     outputs = [(dest, named(dest)) for dest in OUTPUT_FILES if named(dest)]
     for k, (dest, path) in enumerate(outputs):

@@ -261,3 +261,9 @@ def test_five_inlets_at_a_fine_step_are_counted_not_built() -> None:
     with pytest.raises(PlacementError, match="4,598,126 squares"):
         check_gamut_fits(settings, 0.01, 6.0, 1.0)
     check_gamut_fits(settings, 0.25, 6.0, 1.0)  # 35 squares fit
+    # Counted in whole cells, as the card is laid out: 30 × 30 squares of 6 mm, 1 mm
+    # apart, take exactly 209 mm (floats made 7 mm a hair more, and 29 columns).
+    three = settings_from_dict({"machine": {"bed_width_mm": 209, "bed_depth_mm": 209}})
+    check_gamut_fits(three, 1 / 40, 6.0, 1.0)  # 861 squares: they fit
+    with pytest.raises(PlacementError, match="at most 900"):  # 903 do not
+        check_gamut_fits(three, 1 / 41, 6.0, 1.0)

@@ -148,6 +148,7 @@ def test_a_usage_error_is_answered_before_the_numeric_stack_loads(
     "argv",
     [
         ["plan", "in.png", "--preview", "in.png"],
+        ["plan", "in.png", "--preview", "-", "--stats", "-"],  # "-" is a file here too
         ["plan", "in.png", "--stats", "same", "--preview", "same"],
         ["simulate", "x.gcode", "--render", "x.gcode"],
         ["simulate", "x.gcode", "--image", "in.png", "--heatmap", "in.png"],

@@ -439,13 +439,18 @@ def test_temperatures_above_the_machine_limit_are_refused():
         ("start_gcode", "G28\nM104 S999\nM140 S60"),
         ("start_gcode", "M190 R300 ; the bed"),
         ("end_gcode", "G10 P0 S290 R150"),  # RepRapFirmware's tool temperatures
+        ("start_gcode", "M104S999"),
+        ("start_gcode", "M104 T0S999"),
+        ("start_gcode", "G10 P0 S200:999"),  # one temperature per tool
     ],
 )
 def test_a_template_hotter_than_the_machine_limit_is_refused(field, template):
     with pytest.raises(ConfigError, match="max_temp_c") as info:
         write(sample_toolpath(), _settings(machine={field: template}))
     assert info.value.field == f"machine.{field}"
-    check_settings(_settings(machine={field: "M104 S{nozzle_temp_c}\nG10 S1\nM104 S0"}))
+    # Marlin's G10 is a retraction, G10 L2 sets a work offset (R: a rotation).
+    fine = "M104 S{nozzle_temp_c}\nG10 S1\nM104 T1 S0\nG10 L2 P1 X0 Y0 R300\nM109 R200"
+    check_settings(_settings(machine={field: fine}))
 
 
 @pytest.mark.parametrize(

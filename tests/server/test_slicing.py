@@ -154,6 +154,9 @@ def test_a_corrupt_png_fails_with_a_reason_and_adds_no_gcode(
         ("gcode", ".gcode"),
         ("gcode", 5),
         ("destination", "notes.txt"),
+        ("gcode", "?.gcode"),  # OctoPrint's sanitising leaves "gcode": no G-code file
+        ("path", ".."),  # outside OctoPrint's storage: its slicing thread stopped
+        ("path", "sub/../.."),
     ],
 )
 def test_a_slice_into_a_name_that_is_no_gcode_file_is_refused_and_the_picture_stays(
@@ -165,7 +168,10 @@ def test_a_slice_into_a_name_that_is_no_gcode_file_is_refused_and_the_picture_st
     Image.new("RGB", (48, 32), (200, 120, 40)).save(picture)
     octoprint_server.upload(picture, name="target/target.png")
     before = octoprint_server.file_info("target/target.png")
-    r = octoprint_server.slice("target/target.png", **{field: name}, **SMALL)
+    if field == "path":
+        r = octoprint_server.slice("target/target.png", folder=name, gcode="t.gcode", **SMALL)
+    else:
+        r = octoprint_server.slice("target/target.png", **{field: name}, **SMALL)
     assert r.status_code == 400, r.text
     assert "G-code" in r.json()["error"] and "Traceback" not in r.text
     after = octoprint_server.file_info("target/target.png")
@@ -173,6 +179,20 @@ def test_a_slice_into_a_name_that_is_no_gcode_file_is_refused_and_the_picture_st
     # A non-string command is refused the same way, not with a 500.
     r = octoprint_server.api("POST", "/api/plugin/impression", json={"command": ["preview"]})
     assert r.status_code == 400, r.text
+
+
+def test_a_slice_into_a_new_sub_folder_is_stored_there(
+    octoprint_server: OctoPrintServer, tmp_path: Path
+) -> None:
+    from PIL import Image
+
+    picture = tmp_path / "deep.png"
+    Image.new("RGB", (48, 32), (40, 120, 200)).save(picture)
+    octoprint_server.upload(picture, name="deep/deep.png")
+    r = octoprint_server.slice("deep/deep.png", folder="deep/new", gcode="deep.gcode", **SMALL)
+    assert r.status_code == 202, r.text
+    assert slicing_outcome(octoprint_server, "deep/new/deep.gcode")["status"] == "done"
+    assert octoprint_server.file_info("deep/new/deep.gcode") is not None
 
 
 @pytest.mark.parametrize(

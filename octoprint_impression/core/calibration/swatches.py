@@ -356,13 +356,16 @@ def check_gamut_fits(settings: Settings, step: float, square_mm: float, gap_mm: 
     """
     n = gamut_size(len(settings.palette.inlets), step)
     pitch = settings.print.line_width_mm / 2.0
-    side = (round(square_mm / pitch) + round(max(gap_mm, 0.0) / pitch)) * pitch
+    # In whole cells, as card_layout lays the card out (n squares take n gaps less one).
+    square, gap = round(square_mm / pitch), round(max(gap_mm, 0.0) / pitch)
     bed = settings.machine
-    if side <= 0:
+    if square + gap <= 0:
         return  # card_layout refuses the square itself
-    room = max(int((bed.bed_width_mm + gap_mm) // side), 1) * max(
-        int((bed.bed_depth_mm + gap_mm) // side), 1
-    )
+
+    def fit(length_mm: float) -> int:
+        return max(int((length_mm / pitch + gap) / (square + gap) + 1e-6), 1)
+
+    room = fit(bed.bed_width_mm) * fit(bed.bed_depth_mm)
     if n > room:
         raise PlacementError(
             f"a ratio step of {step:g} gives {n:,} squares, and at most {room} of "

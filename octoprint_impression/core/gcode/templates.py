@@ -136,15 +136,19 @@ def check_settings(settings: Settings) -> None:
 
 #: Commands that set a heater (Marlin, RepRapFirmware, Kalico) and the words holding
 #: a temperature: the templates' own numbers are held to ``machine.max_temp_c`` too.
-_HEATERS = re.compile(r"^(?:M104|M109|M140|M190|M141|M191|M568|G10)\b", re.IGNORECASE)
-_TEMPERATURE = re.compile(r"\b[SR](-?\d+(?:\.\d*)?)", re.IGNORECASE)
+_HEATERS = re.compile(r"^(?:M104|M109|M140|M190|M141|M191|M568|G10)(?!\d)", re.IGNORECASE)
+#: ``G10 L2``/``L20`` set work offsets (their R is a rotation), not temperatures.
+_OFFSETS = re.compile(r"^G10\D.*(?<![A-Z])L\d", re.IGNORECASE)
+#: ``S200``, ``R150``, also written without a space (``M104S200``) or as RepRapFirmware's
+#: list for several tools (``S200:210``).
+_TEMPERATURE = re.compile(r"(?<![A-Z])[SR](-?\d+(?:\.\d*)?(?::-?\d+(?:\.\d*)?)*)", re.IGNORECASE)
 
 
 def _check_template_temperatures(lines: list[str], max_temp_c: float, where: str) -> None:
     for line in lines:
         code = line.split(";", 1)[0].strip()
-        if not _HEATERS.match(code):
+        if not _HEATERS.match(code) or _OFFSETS.match(code):
             continue
         for word in _TEMPERATURE.findall(code):
-            if float(word) > max_temp_c:
+            if max(float(v) for v in word.split(":")) > max_temp_c:
                 raise ConfigError(where, f"{code!r} exceeds machine.max_temp_c ({max_temp_c:g} °C)")

@@ -111,7 +111,15 @@
             if (!/\.(gcode|gco|g)$/i.test(name)) name += ".gcode";
             var path = vm.selectedPath() || "";
             var slash = path.lastIndexOf("/");
-            return {name: name, folder: slash >= 0 ? path.substr(0, slash) : ""};
+            var folder = slash >= 0 ? path.substr(0, slash) : "";
+            // a folder typed with the name ("sub/name") goes below the picture's folder
+            var typed = name.lastIndexOf("/");
+            if (typed >= 0) {
+                var sub = _.compact(name.substr(0, typed).split("/")).join("/");
+                folder = folder && sub ? folder + "/" + sub : folder || sub;
+                name = name.substr(typed + 1);
+            }
+            return {name: name, folder: folder};
         };
 
         self.slice = function (andPrint) {
