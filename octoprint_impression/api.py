@@ -446,9 +446,9 @@ def refuse_unusable_slice_targets() -> Any:
 
     OctoPrint's files API stores the slicer's output under the ``gcode`` (or
     ``destination``) name it is given without looking at it: ``"good.png"``
-    would replace the uploaded picture by G-code, and a name such as
-    ``"../a.gcode"`` stops OctoPrint's slicing thread with the job left
-    "started" for ever.  The folder is the request's ``path``.
+    would replace the uploaded picture by G-code, and a name or ``path`` in a
+    parent folder stops OctoPrint's slicing thread with the job left "started"
+    for ever.  The folder is the request's ``path``.
     """
     request = flask.request
     if request.method != "POST" or request.endpoint != "api.gcodeFileCommand":
