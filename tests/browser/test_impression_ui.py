@@ -700,3 +700,14 @@ def test_job_choices_in_the_tab_survive_settings_stored_elsewhere(
     assert page.input_value("#impression_job_width") == "77"
     assert page.input_value("#impression_job_k") == "5"
     assert page.input_value("#impression_job_strategy") == "walk"
+
+    # A default the user left alone follows the stored one.
+    intent = (
+        "colorimetric" if restore_settings["image"]["intent"] != "colorimetric" else "perceptual"
+    )
+    response = save_plugin_settings(octoprint_server, {"image": {"intent": intent}})
+    assert response.status_code == 200, response.text
+    page.wait_for_function(
+        "(v) => document.querySelector('#impression_job_intent').value === v", arg=intent
+    )
+    assert page.input_value("#impression_job_k") == "5"

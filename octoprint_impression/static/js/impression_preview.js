@@ -232,7 +232,8 @@ $(function () {
         };
 
         self.onEventSettingsUpdated = function () {
-            if (!self.result()) self._loadJobDefaults();
+            // the new values arrive later, when the settings view model has fetched them
+            // (see _ensureJobDefaults); only the delivery check is asked again now
             self.slicer._refreshDelivery();
         };
 
@@ -247,6 +248,17 @@ $(function () {
             if (!(s && s.plugins && s.plugins.impression)) return;
             self._defaultsLoaded = true;
             self._loadJobDefaults();
+            // OctoPrint updates these observables in place when it fetches stored settings:
+            // a default changed elsewhere reaches a choice the user left at the default
+            var p = s.plugins.impression;
+            _.each(
+                [p.placement.width_mm, p.image.k, p.toolpath.strategy, p.image.palette_mode, p.image.intent],
+                function (observable) {
+                    observable.subscribe(function () {
+                        if (!self.result()) self._loadJobDefaults();
+                    });
+                }
+            );
         };
 
         self._keepWarmTimer = undefined;
