@@ -504,8 +504,10 @@ def _slice_target_problem(storage: str, name: Any, folder: Any) -> str | None:
         files.sanitize(
             storage, files.join_path(storage, canon_folder, stored) if canon_folder else stored
         )
-    except (ValueError, KeyError, AttributeError) as exc:  # outside the storage, or no such storage
+    except ValueError as exc:  # outside the storage
         return gettext("The G-code file cannot be stored there: %(error)s", error=str(exc))
+    except (AttributeError, KeyError, TypeError):  # a file manager unlike 1.11's and 2.0's:
+        return None  # OctoPrint judges the name itself, as it did before this check
     stem, ext = os.path.splitext(stored)
     if not stem.strip(".") or ext.lower().lstrip(".") not in extensions:
         return wanted
