@@ -66,24 +66,6 @@ def test_slice_a_photograph_and_print_it(
         outcome = slicing_outcome(server, "slice/astronaut.gcode")
         assert outcome["status"] == "done", outcome
 
-        # The G-code is listed with its analysis: time and filament show in the file list.
-        # OctoPrint stores the analysis from its analysis queue, a moment after SlicingDone.
-        entry = server.wait_for(
-            lambda: (
-                (e := _all_files(server).get("slice/astronaut.gcode"))
-                and "gcodeAnalysis" in e
-                and e
-            ),
-            timeout=30,
-        )
-        assert entry, _all_files(server).get("slice/astronaut.gcode")
-        analysis = entry["gcodeAnalysis"]
-        assert analysis["estimatedPrintTime"] > 60
-        assert analysis["filament"]["tool0"]["length"] > 100
-        inlets = analysis["impression"]["inlets"]
-        assert [i["name"] for i in inlets] == ["Cyan", "Magenta", "Yellow"]
-        total = sum(i["length"] for i in inlets)
-        assert total == pytest.approx(analysis["filament"]["tool0"]["length"], rel=0.01)
         # 40 mm wide as the override asked (the prime line lies outside the painting).
         text = server.download("slice/astronaut.gcode").decode()
         assert text.startswith(";Generated from astronaut.png")
@@ -129,6 +111,24 @@ def test_slice_a_photograph_and_print_it(
     finally:
         server.cancel_job(timeout_s=30)
         server.api("POST", "/api/settings", json={"serial": {"log": False}})
+
+    # The G-code is listed with its analysis: time and filament show in the file list.
+    # OctoPrint stores the analysis from its analysis queue, a moment after SlicingDone;
+    # the queue pauses while a print runs, and this one may have started first.
+    entry = server.wait_for(
+        lambda: (
+            (e := _all_files(server).get("slice/astronaut.gcode")) and "gcodeAnalysis" in e and e
+        ),
+        timeout=30,
+    )
+    assert entry, _all_files(server).get("slice/astronaut.gcode")
+    analysis = entry["gcodeAnalysis"]
+    assert analysis["estimatedPrintTime"] > 60
+    assert analysis["filament"]["tool0"]["length"] > 100
+    inlets = analysis["impression"]["inlets"]
+    assert [i["name"] for i in inlets] == ["Cyan", "Magenta", "Yellow"]
+    total = sum(i["length"] for i in inlets)
+    assert total == pytest.approx(analysis["filament"]["tool0"]["length"], rel=0.01)
 
 
 def test_a_corrupt_png_fails_with_a_reason_and_adds_no_gcode(
