@@ -16,7 +16,7 @@ pairs and on random colours), about a tenth of the cost.
 A call of a few pairs (the cleanup's merge costs: a region against its two or
 three neighbours, a thousand times a plan) is dominated by numpy's cost per
 operation, about 0.2 ms for the fifty operations; those are computed pair by
-pair in floats (:func:`_pair`), the same formula, a tenth of that.
+pair in floats (:func:`ciede2000_pair`), the same formula, a tenth of that.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-__all__ = ["ciede2000"]
+__all__ = ["FEW_PAIRS", "ciede2000", "ciede2000_pair"]
 
 #: Pairs per chunk: the temporaries of one chunk (about 20 arrays) stay in L2.
 _CHUNK = 1 << 14
@@ -115,11 +115,11 @@ def _chunk(lab1: np.ndarray, lab2: np.ndarray) -> np.ndarray:
 #: From this many pairs on, a call's blocks run on every core (measured: a
 #: superpixels × candidates matrix of 1.5 million pairs 0.24 -> 0.15 s on two).
 _THREADED_PAIRS = 8 * _CHUNK
-#: Up to this many pairs a call is computed pair by pair in floats (:func:`_pair`).
-_FEW_PAIRS = 16
+#: Up to this many pairs a call is computed pair by pair in floats (:func:`ciede2000_pair`).
+FEW_PAIRS = 16
 
 
-def _pair(l1: float, a1: float, b1: float, l2: float, a2: float, b2: float) -> float:
+def ciede2000_pair(l1: float, a1: float, b1: float, l2: float, a2: float, b2: float) -> float:
     """ΔE00 of one pair in Python floats: :func:`_chunk`'s formula.
 
     Step for step but for *T*, taken from the cosines of the shifted hue
@@ -192,11 +192,11 @@ def ciede2000(lab1: np.ndarray, lab2: np.ndarray) -> np.ndarray:
     lab2 = np.asarray(lab2, dtype=np.float64)
     shape = np.broadcast_shapes(lab1.shape, lab2.shape)
     # Not for values that are not finite: math raises where numpy gives NaN.
-    few_pairs = math.prod(shape[:-1]) <= _FEW_PAIRS
+    few_pairs = math.prod(shape[:-1]) <= FEW_PAIRS
     if few_pairs and np.isfinite(lab1).all() and np.isfinite(lab2).all():
         p1 = np.broadcast_to(lab1, shape).reshape(-1, 3).tolist()
         p2 = np.broadcast_to(lab2, shape).reshape(-1, 3).tolist()
-        few = [_pair(*u, *v) for u, v in zip(p1, p2)]
+        few = [ciede2000_pair(*u, *v) for u, v in zip(p1, p2)]
         # ``[()]``: one pair is a numpy scalar, as the array path gives it.
         return np.array(few, dtype=np.float64).reshape(shape[:-1])[()]
     a, b = _with_chroma(lab1), _with_chroma(lab2)

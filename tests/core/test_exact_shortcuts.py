@@ -11,7 +11,8 @@ import pytest
 from scipy import sparse
 
 from octoprint_impression.core import color
-from octoprint_impression.core.image.mapping import distance
+from octoprint_impression.core.image import cleanup
+from octoprint_impression.core.image.mapping import distance, distances_from
 from octoprint_impression.core.image.segment import superpixels_from_labels
 from octoprint_impression.core.image.smooth import border_contrast, border_matrix
 
@@ -58,3 +59,42 @@ def test_superpixel_means_of_an_opaque_grid_are_those_through_the_mask() -> None
     masked = superpixels_from_labels(wide_raw, wide_lab, wide_paint)
     assert np.array_equal(opaque.sizes, masked.sizes)
     assert np.array_equal(opaque.mean_lab, masked.mean_lab)
+
+
+@pytest.mark.parametrize("weight", [0.0, 1.5])
+def test_distances_from_one_colour_in_floats_are_the_array_distances(weight: float) -> None:
+    rng = np.random.default_rng(6)
+    for n in (1, 3, 16):
+        a = np.r_[rng.uniform(0, 100), rng.normal(0, 40, 2)]
+        others = np.c_[rng.uniform(0, 100, n), rng.normal(0, 40, (n, 2))]
+        floats = distances_from(a.tolist(), others.tolist(), weight)
+        assert np.array_equal(floats, distance(a[None], others, weight))
+
+
+def test_merge_structure_cost_in_floats_is_the_array_cost(monkeypatch: pytest.MonkeyPatch) -> None:
+    rng = np.random.default_rng(7)
+    n_regions, n_mixes = 30, 5
+    render = cleanup.RenderError(
+        index=np.zeros((1, 1), np.int64),
+        error=np.zeros((1, n_mixes)),
+        mix_lab=np.c_[rng.uniform(20, 90, n_mixes), rng.normal(0, 30, (n_mixes, 2))],
+        lightness_weight=1.5,
+        structure_weight=0.7,
+    )
+    area = rng.integers(1, 60, n_regions + 1).tolist()
+    sums = np.c_[rng.uniform(0, 100, n_regions + 1), rng.normal(0, 40, (n_regions + 1, 2))]
+    sums = np.c_[sums, rng.uniform(0, 5, n_regions + 1)] * np.asarray(area)[:, None]
+    structure = cleanup._Structure(render, sums)
+    mix = rng.integers(0, n_mixes, n_regions + 1).tolist()
+    cases = []
+    for r in range(1, n_regions + 1):
+        k = int(rng.integers(1, 5))
+        nbrs = rng.choice([s for s in range(1, n_regions + 1) if s != r], k, replace=False)
+        cases.append(
+            (r, int(rng.integers(0, n_mixes)), {int(s): int(rng.integers(1, 9)) for s in nbrs})
+        )
+    floats = [structure.cost(r, m, b, mix, area, texture_scale=4.0) for r, m, b in cases]
+    monkeypatch.setattr(cleanup, "FEW_PAIRS", 0)  # every call the array way
+    arrays = [structure.cost(r, m, b, mix, area, texture_scale=4.0) for r, m, b in cases]
+    assert floats == arrays
+    assert any(v != 0 for v in floats)

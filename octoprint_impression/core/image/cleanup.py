@@ -43,6 +43,7 @@ from scipy import ndimage
 from skimage.measure import label as cc_label
 
 from ..colorplan.model import NO_PAINT
+from ..delta_e import FEW_PAIRS
 from ..progress import Progress
 
 __all__ = [
@@ -384,13 +385,13 @@ class _Structure:
     def __init__(
         self, render_error: RenderError, colour_sums: np.ndarray, min_length: int = 0
     ) -> None:
-        from .mapping import distance
+        from .mapping import distance, distances_from
         from .smooth import STRUCTURE_FLOOR, TEXTURE_FACTOR
 
         self.floor, self.texture_factor = STRUCTURE_FLOOR, TEXTURE_FACTOR
 
         assert render_error.mix_lab is not None
-        self.distance = distance
+        self.distance, self.distances_from = distance, distances_from
         self.colour_sums = colour_sums
         self.min_length = min_length
         self.lw = render_error.lightness_weight
@@ -431,15 +432,24 @@ class _Structure:
         if not others:
             return 0.0
         # A region has two or three neighbours: numpy's cost per operation
-        # would be most of the merge's time, so past the means this is floats
-        # (:func:`~.smooth.lost_contrast`'s formula).
-        mine = self.colour_sums[r] / max(area_l[r], 1)
-        theirs = self.colour_sums[others] / np.maximum([area_l[s] for s in others], 1)[:, None]
-        picture = self.distance(mine[None, :3], theirs[:, :3], self.lw).tolist()
-        own_texture = float(mine[3])
+        # would be most of the merge's time, so this is floats
+        # (:func:`~.smooth.lost_contrast`'s formula), the means included.
+        if len(others) <= FEW_PAIRS:
+            rows = self.colour_sums[[r, *others]].tolist()
+            mine = [v / max(area_l[r], 1) for v in rows[0]]
+            theirs = [[v / max(area_l[s], 1) for v in row] for s, row in zip(others, rows[1:])]
+            picture = self.distances_from(mine, [t[:3] for t in theirs], self.lw)
+            textures = [t[3] for t in theirs]
+        else:  # as many pairs as that take numpy's path in ciede2000, here too
+            sums = self.colour_sums
+            theirs_a = sums[others] / np.maximum([area_l[s] for s in others], 1)[:, None]
+            mine = (sums[r] / max(area_l[r], 1)).tolist()
+            picture = self.distance(np.array(mine[:3])[None], theirs_a[:, :3], self.lw).tolist()
+            textures = theirs_a[:, 3].tolist()
+        own_texture = mine[3]
         was, now = self.printed[mix_l[r]], self.printed[new_mix]
         terms = []
-        for s, seen, texture in zip(others, picture, theirs[:, 3].tolist()):
+        for s, seen, texture in zip(others, picture, textures):
             floor = self.floor + self.texture_factor * (texture_scale * min(own_texture, texture))
             before = max(seen - floor - was[mix_l[s]], 0.0)
             after = max(seen - floor - now[mix_l[s]], 0.0)

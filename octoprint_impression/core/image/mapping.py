@@ -32,6 +32,8 @@ and assigns mixes with lightness weighted up (:func:`distance`).
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Optional
 
@@ -40,6 +42,7 @@ from scipy.optimize import linear_sum_assignment
 from scipy.spatial import ConvexHull, QhullError
 
 from ..color import delta_e00
+from ..delta_e import ciede2000_pair
 from ..errors import ConfigError
 from ..progress import Progress
 from .tone import histogram_segment
@@ -69,6 +72,27 @@ def distance(a: np.ndarray, b: np.ndarray, lightness_weight: float = 0.0) -> np.
         dl = np.asarray(a)[..., 0] - np.asarray(b)[..., 0]
         d = np.sqrt(d * d + (lightness_weight * dl) ** 2)
     return d
+
+
+def distances_from(
+    a: Sequence[float], others: Sequence[Sequence[float]], lightness_weight: float = 0.0
+) -> list[float]:
+    """:func:`distance` from one colour to each of a few others, in Python floats.
+
+    The same values as ``distance(a[None], others, w)`` takes for up to
+    :data:`~..delta_e.FEW_PAIRS` pairs (pair by pair, :func:`~..delta_e.ciede2000_pair`),
+    without numpy's cost per call: the look-alike merge asks this for a region
+    and its two or three neighbours thousands of times a plan.
+    """
+    l1, a1, b1 = a[0], a[1], a[2]
+    out = []
+    for l2, a2, b2 in others:
+        d = ciede2000_pair(l1, a1, b1, l2, a2, b2)
+        if lightness_weight > 0:
+            dl = lightness_weight * (l1 - l2)  # squared as numpy squares: x * x
+            d = math.sqrt(d * d + dl * dl)
+        out.append(d)
+    return out
 
 
 def map_nearest(
