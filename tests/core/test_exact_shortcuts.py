@@ -98,3 +98,22 @@ def test_merge_structure_cost_in_floats_is_the_array_cost(monkeypatch: pytest.Mo
     arrays = [structure.cost(r, m, b, mix, area, texture_scale=4.0) for r, m, b in cases]
     assert floats == arrays
     assert any(v != 0 for v in floats)
+
+
+def test_hull_chroma_is_the_nearest_exit_of_the_ray_through_every_facet() -> None:
+    from scipy.spatial import ConvexHull
+
+    from octoprint_impression.core.image.mapping import _hull_chroma
+
+    rng = np.random.default_rng(8)
+    hull = ConvexHull(np.c_[rng.uniform(20, 90, 40), rng.normal(0, 35, (40, 2))]).equations
+    lightness, hue = rng.uniform(0, 100, 3000), rng.uniform(-np.pi, np.pi, 3000)
+    n, o = hull[:, :3], hull[:, 3]
+    start = lightness[:, None] * n[None, :, 0] + o[None, :]
+    slope = np.cos(hue)[:, None] * n[None, :, 1] + np.sin(hue)[:, None] * n[None, :, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        exits = np.where(slope > 1e-12, -start / np.where(slope > 1e-12, slope, 1.0), np.inf)
+    inside = (start <= 1e-9).all(axis=1)
+    expected = np.where(inside, np.maximum(exits.min(axis=1), 0.0), 0.0)
+    assert inside.any() and not inside.all()
+    assert np.array_equal(_hull_chroma(hull, lightness, hue), expected)

@@ -266,9 +266,12 @@ def _hull_chroma(hull: np.ndarray, lightness: np.ndarray, hue_rad: np.ndarray) -
     start = lightness[:, None] * normal[None, :, 0] + offset[None, :]
     slope = np.cos(hue_rad)[:, None] * normal[None, :, 1]
     slope += np.sin(hue_rad)[:, None] * normal[None, :, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(slope > 1e-12, -start / np.where(slope > 1e-12, slope, 1.0), np.inf)
     inside = (start <= 1e-9).all(axis=1)
+    # -start / slope where the ray goes out through the facet, in place: three
+    # passes over rows x facets fewer than through np.where, the same quotients.
+    np.negative(start, out=start)
+    t = np.full(slope.shape, np.inf)
+    np.divide(start, slope, out=t, where=slope > 1e-12)
     return np.where(inside, np.maximum(t.min(axis=1), 0.0), 0.0)
 
 
