@@ -105,3 +105,48 @@ def test_the_edge_split_in_each_band_cuts_as_one_split_over_the_whole_grid():
     banded = segment.superpixels(lab, paint, size_px=23.0, compactness=10.0, edge_contrast=12.0)
     assert np.array_equal(banded.labels, after.labels)
     np.testing.assert_array_equal(banded.mean_lab, after.mean_lab)
+
+
+def test_a_wide_grid_too_short_for_bands_of_rows_gets_bands_of_columns(monkeypatch):
+    # A 16:9 photograph fitted to the default bed is about 900 × 506 cells.
+    rows, cols = 2 * segment.SLIC_BAND_ROWS - 94, 3 * segment.SLIC_BAND_ROWS
+    lab = _lab(rows, cols)
+    paint = np.ones((rows, cols), bool)
+    paint[:60, :80] = False  # a transparent corner
+    results = []
+    for cores in (1, 3):
+        monkeypatch.setattr(segment.os, "cpu_count", lambda cores=cores: cores)
+        results.append(
+            segment.superpixels(lab, paint, size_px=23.0, compactness=10.0, edge_contrast=12.0)
+        )
+    assert np.array_equal(results[0].labels, results[1].labels)
+    banded = results[0]
+    one = segment.superpixels(
+        lab, paint, size_px=23.0, compactness=10.0, edge_contrast=12.0, bands=False
+    )
+    labels = banded.labels
+    assert (labels[~paint] == -1).all() and (labels[paint] >= 0).all()
+    assert set(np.unique(labels[paint])) == set(range(banded.count))
+    for k in (1, 2):  # no superpixel lies in two bands of columns
+        seam = k * segment.SLIC_BAND_ROWS
+        assert not set(np.unique(labels[:, seam - 1])) & set(np.unique(labels[:, seam])) - {-1}
+    assert banded.count == pytest.approx(one.count, rel=0.03)
+
+
+def test_a_wide_photograph_planned_in_bands_of_columns_is_as_faithful_as_in_one_pass(
+    monkeypatch,
+):
+    rgb = skimage.data.coffee().astype(np.float32) / 255
+    image = LoadedImage.from_array(rgb[: rgb.shape[1] * 9 // 16])  # 16:9
+    settings = settings_from_dict({})
+    banded = make_color_plan(image, settings)
+    rows, cols = banded.grid
+    assert rows < 2 * segment.SLIC_BAND_ROWS <= cols  # so bands of columns
+    real = segment.superpixels
+    monkeypatch.setattr(
+        "octoprint_impression.core.colorplan.planner.superpixels",
+        lambda *a, **kw: real(*a, **{**kw, "bands": False}),
+    )
+    one = make_color_plan(image, settings)
+    assert banded.stats["mean_delta_e00"] <= one.stats["mean_delta_e00"] * 1.01
+    assert len(banded.mixes) == len(one.mixes)

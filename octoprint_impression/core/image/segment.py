@@ -88,6 +88,18 @@ def _compact_labels(raw: np.ndarray, paint: np.ndarray) -> np.ndarray:
 SLIC_BAND_ROWS = 300
 
 
+def _bands_across(shape: tuple[int, int]) -> bool:
+    """Whether the grid is cut into bands of columns rather than of rows.
+
+    A grid too short for two bands of rows but wide enough for two of columns
+    (a 16:9 photograph fitted to the default bed is 900 x 506 cells) would
+    otherwise get one SLIC call on one core.  Rows first, so that every grid
+    that had bands of rows keeps them.
+    """
+    rows, cols = shape
+    return rows // SLIC_BAND_ROWS < 2 <= cols // SLIC_BAND_ROWS
+
+
 def _slic_in_bands(
     lab32: np.ndarray,
     n_segments: int,
@@ -174,9 +186,10 @@ def superpixels(
         their edge at cell resolution (:func:`~.edges.split_across_edges`), so
         a thin stroke is not averaged into its ground; 0: SLIC's as they are.
     bands
-        Segment a grid of many rows in bands side by side
-        (:data:`SLIC_BAND_ROWS`); False: one SLIC call over the whole grid on
-        one core, the reference pass the benchmarks time the plan against.
+        Segment a grid of many rows (or, short of that, of many columns) in
+        bands side by side (:data:`SLIC_BAND_ROWS`); False: one SLIC call over
+        the whole grid on one core, the reference pass the benchmarks time the
+        plan against.
 
     Returns
     -------
@@ -184,6 +197,10 @@ def superpixels(
     """
     painted = int(paint.sum())
     n_segments = max(1, round(painted / size_px))
+    across = bands and _bands_across(paint.shape)
+    if across:  # bands of columns: segmented as rows of the transposed grid
+        lab_seen, paint_seen = lab, paint
+        lab, paint = lab.transpose(1, 0, 2), paint.T
     lab32 = np.ascontiguousarray(lab, np.float32)
     # slic() rescales its input to 0..1 by the global min/max; dividing
     # the compactness by that range keeps it on the CIELAB scale that
@@ -221,6 +238,8 @@ def superpixels(
 
     raw = _slic_in_bands(lab32, n_segments, compactness, span, bands, finish)
     del lab32
+    if across:
+        raw, lab, paint = np.ascontiguousarray(raw.T), lab_seen, paint_seen
     return superpixels_from_labels(raw, lab, paint)
 
 
