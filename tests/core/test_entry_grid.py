@@ -31,3 +31,25 @@ def test_nearest_is_the_scans_answer_while_labels_come_and_go() -> None:
         assert grid.nearest(pos) == _scan(grid.labels, pos)
     grid.set(*np.nonzero(grid.labels >= 0), -1)
     assert grid.nearest(np.array([40.0, 60.0])) is None
+
+
+def test_nearest_near_and_far_on_a_large_sparse_grid_is_the_scans_answer() -> None:
+    # A few labelled cells on a painting-sized grid: the next cell is sometimes
+    # in the blocks around the position, sometimes many blocks away.
+    rng = np.random.default_rng(11)
+    shape = (600, 900)
+    grid = EntryGrid(shape)
+    for step in range(300):
+        n = int(rng.integers(1, 6))
+        grid.set(rng.integers(0, shape[0], n), rng.integers(0, shape[1], n), step)
+        if step % 4 == 3:  # take some away again
+            rr, cc = np.nonzero(grid.labels >= 0)
+            k = rng.integers(0, len(rr), max(1, len(rr) // 3))
+            grid.set(rr[k], cc[k], -1)
+        for pos in (
+            rng.uniform(-40, 940, 2),
+            rng.integers(0, 1800, 2) / 2.0,  # on cells and half cells: ties
+            np.array([-1e6, 3.5]),
+        ):
+            assert grid.nearest(pos) == _scan(grid.labels, pos)
+    assert grid.nearest(np.array([np.inf, 5.0])) is not None

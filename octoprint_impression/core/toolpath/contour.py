@@ -537,30 +537,35 @@ def _place_on_level_sets(pieces: list[_Piece], depth: np.ndarray) -> None:
     # Padded like the painting's edge (outside).  A border cell's outside
     # 4-neighbours are at depth 0 and one cell from it, as a signed distance
     # would have them, so central differences hold at the border too.
+    if not pieces:
+        return
     signed = np.pad(depth, 1)
     g_r, g_c = np.gradient(signed)
-    for p in pieces:
-        r = p.cells[:, 0] + 1
-        c = p.cells[:, 1] + 1
-        gr, gc = g_r[r, c], g_c[r, c]
-        g2 = gr * gr + gc * gc
-        gn = np.sqrt(g2)
-        # The cells outside lie half a cell beyond the border across an axis
-        # but only 0.35 beyond it at 45° (half the spacing of the rows there),
-        # so subtract that from the depth; on a ridge (|g| well below 1) the
-        # gradient is the bisector, not the border's normal: no correction.
-        m_inf = np.where(gn > 0.9, np.maximum(np.abs(gr), np.abs(gc)) / np.maximum(gn, 1e-9), 1.0)
-        if p.level == 0:
-            depth = 0.5 * m_inf  # a border cell's centre, from the border
-        else:
-            depth = signed[r, c] - 0.5 * m_inf
-        delta = 0.5 + RING_PITCH_CELLS * p.level - depth
-        ok = g2 > 0.25  # not on a ridge where the gradient cancels out
-        k = np.where(ok, delta / np.maximum(g2, 1e-9), 0.0)
-        shift = np.stack([k * gr, k * gc], axis=1)
-        n = np.hypot(shift[:, 0], shift[:, 1])
-        shift *= (np.minimum(n, MAX_SHIFT_CELLS) / np.maximum(n, 1e-9))[:, None]
-        p.shift = shift
+    # Every piece's cells at once (a cell's shift depends on that cell alone):
+    # a mix has hundreds of rings, and numpy's cost per call was the cost.
+    sizes = [len(p.cells) for p in pieces]
+    cells = np.concatenate([p.cells for p in pieces])
+    level = np.repeat(np.array([p.level for p in pieces], np.int64), sizes)
+    r = cells[:, 0] + 1
+    c = cells[:, 1] + 1
+    gr, gc = g_r[r, c], g_c[r, c]
+    g2 = gr * gr + gc * gc
+    gn = np.sqrt(g2)
+    # The cells outside lie half a cell beyond the border across an axis
+    # but only 0.35 beyond it at 45° (half the spacing of the rows there),
+    # so subtract that from the depth; on a ridge (|g| well below 1) the
+    # gradient is the bisector, not the border's normal: no correction.
+    m_inf = np.where(gn > 0.9, np.maximum(np.abs(gr), np.abs(gc)) / np.maximum(gn, 1e-9), 1.0)
+    # The outer ring: a border cell's centre, from the border.
+    depth = np.where(level == 0, 0.5 * m_inf, signed[r, c] - 0.5 * m_inf)
+    delta = 0.5 + RING_PITCH_CELLS * level - depth
+    ok = g2 > 0.25  # not on a ridge where the gradient cancels out
+    k = np.where(ok, delta / np.maximum(g2, 1e-9), 0.0)
+    shift = np.stack([k * gr, k * gc], axis=1)
+    n = np.hypot(shift[:, 0], shift[:, 1])
+    shift *= (np.minimum(n, MAX_SHIFT_CELLS) / np.maximum(n, 1e-9))[:, None]
+    for p, part in zip(pieces, np.split(shift, np.cumsum(sizes)[:-1])):
+        p.shift = part
 
 
 #: Sample offsets of :func:`_inside`: a tenth of a cell each way, plus the
