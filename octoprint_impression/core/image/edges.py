@@ -51,8 +51,10 @@ def _sq_dist(values: np.ndarray, means: np.ndarray, group: np.ndarray) -> np.nda
     """
     out = values[0] - means[0].take(group)
     out *= out
+    d = np.empty_like(out)
     for c in (1, 2):
-        d = values[c] - means[c].take(group)
+        means[c].take(group, out=d)
+        np.subtract(values[c], d, out=d)  # in place: two cells' rows at once, not three
         d *= d
         out += d
     return out
@@ -131,10 +133,12 @@ def split_across_edges(
         da = _sq_dist(pix, mean_a, idx)
         db = _sq_dist(pix, mean_b, idx)
         side = db < da
+        del da, db  # before the next pass makes its own (peak memory: bands run side by side)
         both = idx * 2 + side
         means, counts = _group_means(pix, both, 2 * n)
         mean_a = np.where(counts[None, 0::2] > 0, means[:, 0::2], mean_a)
         mean_b = np.where(counts[None, 1::2] > 0, means[:, 1::2], mean_b)
+    del pix
     counts = np.bincount(idx * 2 + side, minlength=2 * n)
     contrast = np.sqrt(((mean_a - mean_b) ** 2).sum(axis=0))
     accept = (contrast >= min_contrast) & (counts[0::2] >= min_cells) & (counts[1::2] >= min_cells)
@@ -149,4 +153,5 @@ def split_across_edges(
     if tiny.any():
         raw[tiny] -= 1
         parts = connected(raw, background=-1, connectivity=1)
-    return (parts - 1).astype(np.int32), int(accept.sum())
+    parts -= 1
+    return parts.astype(np.int32), int(accept.sum())
