@@ -117,3 +117,29 @@ def test_hull_chroma_is_the_nearest_exit_of_the_ray_through_every_facet() -> Non
     expected = np.where(inside, np.maximum(exits.min(axis=1), 0.0), 0.0)
     assert inside.any() and not inside.all()
     assert np.array_equal(_hull_chroma(hull, lightness, hue), expected)
+
+
+def test_the_perceptual_map_rays_only_the_hues_that_reach_beyond_the_hull() -> None:
+    from octoprint_impression.core.image import mapping
+
+    rng = np.random.default_rng(9)
+    gamut = np.c_[rng.uniform(25, 85, 30), rng.normal(0, 25, (30, 2))]
+    # Near-greys, and a strong red that reaches beyond the gamut in its hues only.
+    picture = np.c_[rng.uniform(5, 98, 4000), rng.normal(0, 3, (4000, 2))]
+    picture[:800, 1:] = rng.normal([70.0, 25.0], 5.0, (800, 2))
+    pmap = mapping.fit_perceptual(picture, np.ones(len(picture)), gamut)
+    assert pmap.reach is not None and (pmap.reach > 1).any() and (pmap.reach == 1).any()
+    # The long way: the hull's limit for every colour.
+    lightness = pmap._lightness(picture[:, 0])
+    chroma = np.hypot(picture[:, 1], picture[:, 2])
+    hue = np.arctan2(picture[:, 2], picture[:, 1])
+    limit = mapping._hull_chroma(pmap.hull, lightness, hue)
+    a, b, wa = mapping._sector_weights(hue)
+    reach = wa * pmap.reach[a] + (1 - wa) * pmap.reach[b]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = np.where(limit > 1e-6, chroma / np.where(limit > 1e-6, limit, 1.0), 0.0)
+    knee = mapping.CHROMA_KNEE
+    squeezed = knee + (1 - knee) * (np.minimum(x, reach) - knee) / np.maximum(reach - knee, 1e-9)
+    chroma = np.where((reach > 1) & (x > knee) & (limit > 1e-6), squeezed * limit, chroma)
+    expected = np.stack([lightness, chroma * np.cos(hue), chroma * np.sin(hue)], axis=1)
+    assert np.array_equal(pmap(picture), expected)

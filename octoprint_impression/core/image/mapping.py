@@ -318,9 +318,13 @@ class PerceptualMap:
         chroma = np.hypot(flat[:, 1], flat[:, 2])
         hue = np.arctan2(flat[:, 2], flat[:, 1])
         if self.hull is not None and self.reach is not None and (self.reach > 1).any():
-            limit = _hull_chroma(self.hull, lightness, hue)
             a, b, wa = _sector_weights(hue)
             reach = wa * self.reach[a] + (1 - wa) * self.reach[b]
+            # The hull's limit changes only colours whose hue reaches beyond it:
+            # the ray through every facet for those alone (row by row the same).
+            need = np.flatnonzero(reach > 1)
+            limit = np.zeros_like(chroma)
+            limit[need] = _hull_chroma(self.hull, lightness[need], hue[need])
             with np.errstate(divide="ignore", invalid="ignore"):
                 x = np.where(limit > 1e-6, chroma / np.where(limit > 1e-6, limit, 1.0), 0.0)
             # Linear from the knee: the picture's reach in this hue goes onto the hull.
