@@ -71,7 +71,7 @@ ISSUE_BENCHES = [
     ("bench_convert.py", ["--quick"], "Conversion, contour and walk"),
     (
         "bench_stages.py",
-        ["--repeat", "5", "--photos", "coffee,astronaut"],
+        ["--repeat", "5", "--photos", "coffee,astronaut,chelsea"],
         "The progressive preview's stages against one SLIC pass",
     ),
     ("bench_serial.py", ["--rounds", "2"], "Serial line rate while slicing"),
