@@ -122,6 +122,18 @@ FEW_PAIRS = 16
 def ciede2000_pair(l1: float, a1: float, b1: float, l2: float, a2: float, b2: float) -> float:
     """ΔE00 of one pair in Python floats: :func:`_chunk`'s formula.
 
+    Parameters
+    ----------
+    l1, a1, b1, l2, a2, b2
+        The two CIELAB colours.
+
+    Returns
+    -------
+    float
+        Their ΔE00.
+
+    Notes
+    -----
     Step for step but for *T*, taken from the cosines of the shifted hue
     angles where :func:`_chunk` uses multiple-angle identities: the two agree
     to about 1e-13.  Only where two hues are exactly opposite can a last bit

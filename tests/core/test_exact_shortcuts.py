@@ -94,7 +94,8 @@ def test_merge_structure_cost_in_floats_is_the_array_cost(monkeypatch: pytest.Mo
             (r, int(rng.integers(0, n_mixes)), {int(s): int(rng.integers(1, 9)) for s in nbrs})
         )
     floats = [structure.cost(r, m, b, mix, area, texture_scale=4.0) for r, m, b in cases]
-    monkeypatch.setattr(cleanup, "FEW_PAIRS", 0)  # every call the array way
+    # The cost's numpy branch (the means as arrays, one distance() call) for every region.
+    monkeypatch.setattr(cleanup, "FEW_PAIRS", 0)
     arrays = [structure.cost(r, m, b, mix, area, texture_scale=4.0) for r, m, b in cases]
     assert floats == arrays
     assert any(v != 0 for v in floats)
@@ -143,3 +144,44 @@ def test_the_perceptual_map_rays_only_the_hues_that_reach_beyond_the_hull() -> N
     chroma = np.where((reach > 1) & (x > knee) & (limit > 1e-6), squeezed * limit, chroma)
     expected = np.stack([lightness, chroma * np.cos(hue), chroma * np.sin(hue)], axis=1)
     assert np.array_equal(pmap(picture), expected)
+
+
+def test_rings_placed_on_their_level_sets_at_once_are_placed_one_by_one() -> None:
+    from scipy import ndimage
+
+    from octoprint_impression.core.toolpath import contour
+
+    rng = np.random.default_rng(10)
+    mask = ndimage.gaussian_filter(rng.normal(size=(120, 160)), 6) > 0.02
+    depth = contour.ring_depth(mask)
+    pieces = contour._trace_pieces(mask, depth)
+    assert len(pieces) > 20 and len({p.level for p in pieces}) > 2
+    contour._place_on_level_sets(pieces, depth)
+    # The long way: each piece on its own (as before all were done at once).
+    signed = np.pad(depth, 1)
+    g_r, g_c = np.gradient(signed)
+    for p in pieces:
+        r, c = p.cells[:, 0] + 1, p.cells[:, 1] + 1
+        gr, gc = g_r[r, c], g_c[r, c]
+        g2 = gr * gr + gc * gc
+        gn = np.sqrt(g2)
+        m_inf = np.where(gn > 0.9, np.maximum(np.abs(gr), np.abs(gc)) / np.maximum(gn, 1e-9), 1.0)
+        d = 0.5 * m_inf if p.level == 0 else signed[r, c] - 0.5 * m_inf
+        delta = 0.5 + contour.RING_PITCH_CELLS * p.level - d
+        k = np.where(g2 > 0.25, delta / np.maximum(g2, 1e-9), 0.0)
+        shift = np.stack([k * gr, k * gc], axis=1)
+        n = np.hypot(shift[:, 0], shift[:, 1])
+        shift *= (np.minimum(n, contour.MAX_SHIFT_CELLS) / np.maximum(n, 1e-9))[:, None]
+        assert np.array_equal(p.shift, shift)
+
+
+def test_the_edge_splits_distances_in_place_are_the_plain_sums() -> None:
+    from octoprint_impression.core.image import edges
+
+    rng = np.random.default_rng(12)
+    values = np.ascontiguousarray(rng.normal(40, 30, (3, 5000)))
+    means = np.ascontiguousarray(rng.normal(40, 30, (3, 90)))
+    group = rng.integers(0, 90, 5000)
+    d = values - means[:, group]
+    plain = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+    assert np.array_equal(edges._sq_dist(values, means, group), plain)

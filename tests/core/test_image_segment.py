@@ -53,11 +53,21 @@ def test_bands_number_the_superpixels_on_and_keep_their_size():
     assert banded.count == pytest.approx(one.count, rel=0.02)
 
 
-def test_a_photograph_planned_in_bands_is_as_faithful_as_in_one_pass(monkeypatch):
-    image = LoadedImage.from_array(skimage.data.coffee().astype(np.float32) / 255)
-    settings = settings_from_dict({})  # the default size: a 900 × 600 grid, two bands
+@pytest.mark.parametrize("aspect", ["3:2", "16:9"])
+def test_a_photograph_planned_in_bands_is_as_faithful_as_in_one_pass(monkeypatch, aspect):
+    rgb = skimage.data.coffee().astype(np.float32) / 255
+    if aspect == "16:9":
+        rgb = rgb[: rgb.shape[1] * 9 // 16]
+    image = LoadedImage.from_array(rgb)
+    # The default size: a 900 × 600 grid, two bands of rows; 16:9 is 900 × 505,
+    # too short for two bands of rows: three bands of columns.
+    settings = settings_from_dict({})
     banded = make_color_plan(image, settings)
-    assert banded.grid[0] >= 2 * segment.SLIC_BAND_ROWS
+    rows, cols = banded.grid
+    if aspect == "3:2":
+        assert rows >= 2 * segment.SLIC_BAND_ROWS
+    else:
+        assert rows < 2 * segment.SLIC_BAND_ROWS <= cols
     real = segment.superpixels
     monkeypatch.setattr(
         "octoprint_impression.core.colorplan.planner.superpixels",
@@ -131,22 +141,3 @@ def test_a_wide_grid_too_short_for_bands_of_rows_gets_bands_of_columns(monkeypat
         seam = k * segment.SLIC_BAND_ROWS
         assert not set(np.unique(labels[:, seam - 1])) & set(np.unique(labels[:, seam])) - {-1}
     assert banded.count == pytest.approx(one.count, rel=0.03)
-
-
-def test_a_wide_photograph_planned_in_bands_of_columns_is_as_faithful_as_in_one_pass(
-    monkeypatch,
-):
-    rgb = skimage.data.coffee().astype(np.float32) / 255
-    image = LoadedImage.from_array(rgb[: rgb.shape[1] * 9 // 16])  # 16:9
-    settings = settings_from_dict({})
-    banded = make_color_plan(image, settings)
-    rows, cols = banded.grid
-    assert rows < 2 * segment.SLIC_BAND_ROWS <= cols  # so bands of columns
-    real = segment.superpixels
-    monkeypatch.setattr(
-        "octoprint_impression.core.colorplan.planner.superpixels",
-        lambda *a, **kw: real(*a, **{**kw, "bands": False}),
-    )
-    one = make_color_plan(image, settings)
-    assert banded.stats["mean_delta_e00"] <= one.stats["mean_delta_e00"] * 1.01
-    assert len(banded.mixes) == len(one.mixes)

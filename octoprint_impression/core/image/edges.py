@@ -53,8 +53,11 @@ def _sq_dist(values: np.ndarray, means: np.ndarray, group: np.ndarray) -> np.nda
     out *= out
     d = np.empty_like(out)
     for c in (1, 2):
-        means[c].take(group, out=d)
-        np.subtract(values[c], d, out=d)  # in place: two cells' rows at once, not three
+        # Into the buffer and subtracted in place: two arrays of the cells' size,
+        # not four.  "clip" because numpy's default ("raise") gathers into a
+        # temporary first; the indices are a superpixel's own, always in range.
+        means[c].take(group, out=d, mode="clip")
+        np.subtract(values[c], d, out=d)
         d *= d
         out += d
     return out

@@ -79,10 +79,25 @@ def distances_from(
 ) -> list[float]:
     """:func:`distance` from one colour to each of a few others, in Python floats.
 
-    The same values as ``distance(a[None], others, w)`` takes for up to
-    :data:`~..delta_e.FEW_PAIRS` pairs (pair by pair, :func:`~..delta_e.ciede2000_pair`),
-    without numpy's cost per call: the look-alike merge asks this for a region
-    and its two or three neighbours thousands of times a plan.
+    Pair by pair (:func:`~..delta_e.ciede2000_pair`) whatever their number: the
+    values ``distance(a[None], others, w)`` gives for up to
+    :data:`~..delta_e.FEW_PAIRS` pairs (beyond, its array path agrees to about
+    1e-13), without numpy's cost per call: the look-alike merge asks this for a
+    region and its two or three neighbours thousands of times a plan.
+
+    Parameters
+    ----------
+    a
+        One CIELAB colour ``(L, a, b)``.
+    others
+        CIELAB colours to measure ``a`` against.
+    lightness_weight
+        As :func:`distance`.
+
+    Returns
+    -------
+    list of float
+        One distance per colour of ``others``.
     """
     l1, a1, b1 = a[0], a[1], a[2]
     out = []

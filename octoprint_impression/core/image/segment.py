@@ -82,7 +82,8 @@ def _compact_labels(raw: np.ndarray, paint: np.ndarray) -> np.ndarray:
 #: grid, left the motorcycle photograph's walk at 12.2 % travel against 11.7 %,
 #: and every photograph measured had more.)  The bands are set by the grid, never by
 #: the machine, so a picture gets the same superpixels on one core as on four.
-#: A grid under twice this many rows is one band, as before.  A band's edge is
+#: A grid under twice this many rows is one band, as before, unless it is wide
+#: enough for two bands of columns (:func:`_bands_across`).  A band's edge is
 #: a superpixel border (a straight one; the smoothing and the merge join what
 #: it cuts wherever one mix renders both sides).
 SLIC_BAND_ROWS = 300
