@@ -53,10 +53,12 @@ def _sq_dist(values: np.ndarray, means: np.ndarray, group: np.ndarray) -> np.nda
     out *= out
     d = np.empty_like(out)
     for c in (1, 2):
-        # Into the buffer and subtracted in place: two arrays of the cells' size,
-        # not four.  "clip" because numpy's default ("raise") gathers into a
-        # temporary first; the indices are a superpixel's own, always in range.
-        means[c].take(group, out=d, mode="clip")
+        # Into the buffer and subtracted in place: three arrays of the cells'
+        # size at a time, not four (numpy's take gathers into a temporary of
+        # its own first).  mode="clip" would spare that one too, yet it raised
+        # the 200 mm painting's peak RSS, later in the run, by 35 MB (glibc's
+        # heaps: the bands' threads allocate differently): measured, not kept.
+        means[c].take(group, out=d)
         np.subtract(values[c], d, out=d)
         d *= d
         out += d
