@@ -55,9 +55,9 @@ def _sq_dist(values: np.ndarray, means: np.ndarray, group: np.ndarray) -> np.nda
     for c in (1, 2):
         # Into the buffer and subtracted in place: three arrays of the cells'
         # size at a time, not four (numpy's take gathers into a temporary of
-        # its own first).  mode="clip" would spare that one too, yet it raised
-        # the 200 mm painting's peak RSS, later in the run, by 35 MB (glibc's
-        # heaps: the bands' threads allocate differently): measured, not kept.
+        # its own first).  mode="clip" would spare that one too, yet with it
+        # the 200 mm painting's peak RSS, later in the run, was 35 MB higher
+        # (measured twice; why, not known): not kept.
         means[c].take(group, out=d)
         np.subtract(values[c], d, out=d)
         d *= d
