@@ -31,7 +31,6 @@ from __future__ import annotations
 import contextlib
 import datetime as _dt
 import json
-import math
 import os
 import tempfile
 from typing import Any, NoReturn
@@ -45,6 +44,7 @@ from .api_errors import api_error, worker_error
 from .core.config import apply_overrides, settings_from_dict, settings_to_dict
 from .core.errors import ConfigError, ImpressionError
 from .core.fileio import atomic_output
+from .core.ratios import ratios_problem
 from .octoprint_compat import print_local_file
 from .worker import WorkerCancelled, WorkerError
 
@@ -83,11 +83,9 @@ def _grid_mix(value: Any) -> bool:
     return (
         isinstance(ratios, list)
         and 2 <= len(ratios) <= 5
-        and all(
-            isinstance(r, (int, float)) and not isinstance(r, bool) and 0 <= r < math.inf
-            for r in ratios
-        )
-        and 0 < sum(ratios) < math.inf  # 1e308 twice is no ratio either
+        and all(isinstance(r, (int, float)) and not isinstance(r, bool) for r in ratios)
+        # negative, all zero, or adding up beyond any number (1e308 twice) is no mix
+        and ratios_problem(ratios, len(ratios)) is None
     )
 
 

@@ -29,6 +29,7 @@ import numpy as np
 from . import color, mixing
 from .colorplan.model import PlanMix
 from .config import Mix, PaletteParams, parse_color
+from .ratios import ratios_problem
 
 if TYPE_CHECKING:
     from .calibration.correction import ColourModel
@@ -146,7 +147,7 @@ def predict_lab(palette: PaletteParams, ratios: Sequence[float]) -> tuple[float,
         ``(L, a, b)``, D65.
     """
     r = np.asarray(ratios, dtype=np.float64)
-    if r.shape != (len(palette.inlets),) or np.any(r < 0) or not 0 < r.sum() < np.inf:
+    if r.shape != (len(palette.inlets),) or ratios_problem(r.tolist(), len(palette.inlets)):
         raise ValueError(f"need {len(palette.inlets)} non-negative ratios, not all zero")
     lab = _predict_lab_many(palette, r[None])[0]
     return float(lab[0]), float(lab[1]), float(lab[2])

@@ -534,11 +534,11 @@ def _place_on_level_sets(pieces: list[_Piece], depth: np.ndarray) -> None:
     corner the gradient is the bisector, shorter than 1, and the step lands
     on the corner of the offset border.  Sets ``shift`` of every piece.
     """
+    if not pieces:
+        return
     # Padded like the painting's edge (outside).  A border cell's outside
     # 4-neighbours are at depth 0 and one cell from it, as a signed distance
     # would have them, so central differences hold at the border too.
-    if not pieces:
-        return
     signed = np.pad(depth, 1)
     g_r, g_c = np.gradient(signed)
     # Every piece's cells at once (a cell's shift depends on that cell alone):
