@@ -18,6 +18,10 @@ process, at the worker's priority (``nice`` 10) so that both share the machine
 alike.  Medians of ``--repeat`` runs; each run is a new image for the worker
 (the preview cache is the plugin's, not the worker's, so nothing is cached).
 
+After each preview the bench slices the same job as the tab's Slice button does
+(``WorkerJob("slice", …)`` in the same warm worker), then the same picture touched,
+a new job that runs the whole pipeline: the seconds from the request to each file.
+
 Targets: the colour plan within 2× one SLIC pass after the request, the whole
 preview within 4×.
 """
@@ -105,6 +109,23 @@ def preview_run(path: str, warm: Any) -> dict[str, float]:
     return {**arrived, **{f"t_{k}": v for k, v in result.get("times_s", {}).items()}}
 
 
+def slice_run(path: str, warm: Any, output: str) -> tuple[float, bool]:
+    """Seconds from a slice request (as the slicer makes it) to its G-code file, and whether
+    the worker wrote the G-code of a preview of the same job."""
+    from octoprint_impression.core.config import Settings, settings_to_dict
+    from octoprint_impression.worker import WorkerJob
+
+    request = {
+        "image": path,
+        "settings": settings_to_dict(Settings()),
+        "source_name": os.path.basename(path),
+        "output": output,
+    }
+    t0 = time.perf_counter()
+    result = WorkerJob("slice", request, warm=warm, wait_for_warm=False).run()
+    return time.perf_counter() - t0, bool(result.get("from_preview"))
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeat", type=int, default=3, help="runs per photograph (median)")
@@ -130,14 +151,21 @@ def main() -> int:
                     slic_runs.append(slic_pass_s(image, 1))
                     # a new file each time: the same picture, never a cached one
                     path = save_test_image(photo, os.path.join(tmp, f"{photo}-{i}.png"))
-                    runs.append(preview_run(path, warm))
+                    run = preview_run(path, warm)
+                    # Then Slice, as the tab's next step: the same job, then the picture
+                    # touched (a new job, the whole pipeline).
+                    run["slice"], reused = slice_run(path, warm, f"{path}.gcode")
+                    os.utime(path)
+                    run["slice_afresh"], afresh_reused = slice_run(path, warm, f"{path}.2.gcode")
+                    assert reused and not afresh_reused, (reused, afresh_reused)
+                    runs.append(run)
                 slic_s = median([r[0] for r in slic_runs])
                 slic_cpu = median([r[1] for r in slic_runs])
                 grid = slic_runs[0][2]
                 med = {k: median([r[k] for r in runs if k in r]) for k in runs[0]}
                 row = {"photo": photo, "grid": f"{grid[0]}×{grid[1]}", "slic": slic_s}
                 row["slic_cpu"] = slic_cpu
-                for key in (*PARTS, "done"):
+                for key in (*PARTS, "done", "slice", "slice_afresh"):
                     row[key] = med.get(key, float("nan"))
                     row[f"x_{key}"] = row[key] / slic_s
                     row[f"cpu_{key}"] = med.get(f"cpu_{key}", float("nan"))
@@ -169,6 +197,15 @@ def main() -> int:
     print("\nCPU seconds do not count the time the machine gave to other processes.\n")
     print("### Stage times inside the worker (s)\n")
     print(markdown_table(["photo", *STAGES], stage_rows))
+    print("\n### Slice after the preview (wall s)\n")
+    headers = ["photo", "SLIC s", "slice after its preview s", "× SLIC"]
+    headers += ["slice afresh s", "× SLIC"]
+    keys = ["photo", "slic", "slice", "x_slice", "slice_afresh", "x_slice_afresh"]
+    print(markdown_table(headers, [[r[k] for k in keys] for r in rows]))
+    print(
+        "\nThe tab's Slice after its preview: the worker writes the preview's G-code "
+        "(the same job: file, settings, name); afresh: the picture touched, the whole pipeline."
+    )
     print("\nTargets:\n")
     print("\n".join(verdicts))
     return 0

@@ -24,6 +24,7 @@ from typing import Any
 
 from .core.config import parse_color, settings_from_dict, settings_to_dict
 from .core.errors import ConfigError
+from .recent_gcode import RecentGcode, RecentSlice, slice_key
 
 __all__ = ["JOBS"]
 
@@ -40,11 +41,33 @@ def _settings(request: dict[str, Any]) -> Any:
 # --------------------------------------------------------------------------- painting
 
 
+#: The G-code of this child's last previews, for a slice of the same job (:mod:`.recent_gcode`).
+RECENT = RecentGcode()
+
+
 def slice_job(request: dict[str, Any], progress: Any) -> dict[str, Any]:
-    """The G-code of an image, written into the job's work directory."""
+    """The G-code of an image, written into the job's work directory.
+
+    A preview of the same file with the same settings in this child left its G-code
+    text behind (``RECENT``): that text is written instead (``from_preview``).
+    """
+    from .core.fileio import atomic_output
     from .core.pipeline import convert
 
     out = os.path.join(request["workdir"], "out.gcode")
+    recent = RECENT.get(
+        slice_key(request["image"], request["settings"], request.get("source_name"))
+    )
+    if recent is not None:
+        with atomic_output(out, "w") as fh:
+            fh.write(recent.text)
+        progress.report(1.0)
+        return {
+            "gcode": out,
+            "analysis": recent.analysis,
+            "stats": recent.stats,
+            "from_preview": True,
+        }
     result = convert(
         request["image"],
         _settings(request),
@@ -61,7 +84,8 @@ def preview_job(request: dict[str, Any], progress: Any) -> dict[str, Any]:
     Progressive: each part (the colour plan, the toolpaths, the figures, the
     compared intents, the predicted print) goes to ``progress.part`` as soon
     as it exists; the worker merges them into the result, which adds the
-    seconds per stage (``times_s``).
+    seconds per stage (``times_s``).  The G-code text stays in ``RECENT`` for
+    a slice of the same job.
     """
     from .core import preview_payload as pp
     from .core.pipeline import preview
@@ -94,6 +118,9 @@ def preview_job(request: dict[str, Any], progress: Any) -> dict[str, Any]:
         compare_intents=bool(request.get("compare_intents")),
         on_part=on_part,
     )
+    if isinstance(request["image"], str) and result.gcode_text is not None:
+        key = slice_key(request["image"], request["settings"], request.get("source_name"))
+        RECENT.keep(key, RecentSlice(result.gcode_text, result.analysis, result.stats))
     # seconds per stage (the pipeline's and the colour plan's own), for the log and benchmarks
     return {"times_s": {**result.plan.stats.get("times_s", {}), **result.stats["times_s"]}}
 

@@ -14,10 +14,8 @@ being computed (``stage``).
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
-import os
 import threading
 import time
 from collections import OrderedDict
@@ -26,6 +24,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .job_manager import JOB_TIME_LIMIT_S, BackgroundJob, JobManager, new_job_id
+from .recent_gcode import job_key
 from .worker import WarmWorker, WorkerJob
 
 __all__ = ["PreviewCache", "PreviewJob", "PreviewManager"]
@@ -46,16 +45,7 @@ def cache_key(
     abs_path: str, settings_tree: dict[str, Any], options: dict[str, Any] | None = None
 ) -> str:
     """Key of a preview: the file's identity, the complete settings and the job's options."""
-    st = os.stat(abs_path)
-    ident = {
-        "path": os.path.realpath(abs_path),
-        "size": st.st_size,
-        "mtime_ns": st.st_mtime_ns,
-        "settings": settings_tree,
-        "options": options or {},
-    }
-    blob = json.dumps(ident, sort_keys=True, separators=(",", ":"), default=str)
-    return hashlib.sha256(blob.encode("utf-8")).hexdigest()
+    return job_key(abs_path, settings_tree, {"options": options or {}})
 
 
 class PreviewCache:

@@ -349,6 +349,8 @@ class ImpressionSlicer:
         finally:
             self._slots.release()
         report(1.0)
+        if result.get("from_preview"):
+            self._logger.info("Sliced %s from its preview: the same job's G-code", model_path)
         analysis = result.get("analysis") or {}
         with self._lock:
             self._analyses[model_path] = analysis

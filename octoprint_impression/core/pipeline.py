@@ -93,6 +93,9 @@ class PreviewResult:
     intents: tuple[IntentPlan, ...] = ()
     #: Whether the filaments can make the picture (:func:`.filament_fit.filament_fit`).
     fit: dict[str, Any] | None = None
+    #: With ``preview(..., predict=True)``: the G-code text the simulation read, the
+    #: very text :func:`convert` writes for the same image, settings and source name.
+    gcode_text: str | None = None
 
 
 def _timed(fn: Callable[[], T]) -> tuple[T, float]:
@@ -209,7 +212,7 @@ def preview(
     With ``predict``, the G-code text is kept in memory instead and read back
     by the print simulator (:func:`.simulate.evaluate.evaluate`): the
     predicted print and its ΔE00 against the source land in
-    ``PreviewResult.predicted``.  With ``compare_intents``, the other
+    ``PreviewResult.predicted``, the text in ``PreviewResult.gcode_text``.  With ``compare_intents``, the other
     rendering intent's colour plan (only the plan: no toolpath, no G-code) is
     made from the same prepared picture (one SLIC pass for both) and both
     plans with their figures land in ``PreviewResult.intents``, the chosen
@@ -261,10 +264,11 @@ def preview(
         intents = (intent_plan(plan, plan_input), other)
         emit("intents", intents)
     predicted = None
-    if predict:
+    text = sink.getvalue() if predict else None
+    if text is not None:
         progress.sub(PREDICT_SHARE, 1.0).report(0.0)
         predicted, times["simulate"] = _timed(
-            lambda: evaluate(sink.getvalue(), settings, image, purge_mm3=(), scope="preview")
+            lambda: evaluate(text, settings, image, purge_mm3=(), scope="preview")
         )
         progress.report(1.0)
         emit("predicted", predicted)
@@ -277,4 +281,5 @@ def preview(
         predicted,
         intents,
         None if fit is None else fit.as_dict(),
+        text,
     )

@@ -6,6 +6,7 @@ OctoPrint's own SlicingStarted/Done/Failed/Cancelled events per destination file
 
 from __future__ import annotations
 
+import os
 import re
 import time
 from pathlib import Path
@@ -17,6 +18,7 @@ from harness.gcode import read_gcode
 from harness.server_helpers import (
     job_dirs,
     photograph,
+    preview_outcome,
     slicing_outcome,
     slicing_state,
     worker_processes,
@@ -193,6 +195,32 @@ def test_a_slice_into_a_new_sub_folder_is_stored_there(
     assert r.status_code == 202, r.text
     assert slicing_outcome(octoprint_server, "deep/new/deep.gcode")["status"] == "done"
     assert octoprint_server.file_info("deep/new/deep.gcode") is not None
+
+
+def test_a_slice_after_its_preview_writes_the_previewed_gcode_without_computing_it_again(
+    octoprint_server: OctoPrintServer, photo_png: Path
+) -> None:
+    server = octoprint_server
+    server.upload(photo_png, name="again/astronaut.png")
+    # The tab's way: a preview, then Slice with the same overrides.
+    status, body = preview_outcome(server, "again/astronaut.png", {"placement.width_mm": 40})
+    assert status == 200 and body["status"] == "done", body
+    r = server.slice("again/astronaut.png", gcode="from-preview.gcode", **SMALL)
+    assert r.status_code == 202, r.text
+    assert slicing_outcome(server, "again/from-preview.gcode")["status"] == "done"
+    reused = re.compile(r"Sliced \S*/again/astronaut\.png from its preview")
+    assert len(reused.findall(server.log_path.read_text())) == 1, server.log_tail(30)
+
+    # The picture touched: a new job, computed afresh, writes the very same bytes.
+    upload = server.basedir / "uploads" / "again" / "astronaut.png"
+    os.utime(upload, ns=(time.time_ns(), time.time_ns()))
+    r = server.slice("again/astronaut.png", gcode="afresh.gcode", **SMALL)
+    assert r.status_code == 202, r.text
+    assert slicing_outcome(server, "again/afresh.gcode")["status"] == "done"
+    assert len(reused.findall(server.log_path.read_text())) == 1, server.log_tail(30)
+    sliced = server.download("again/from-preview.gcode")
+    assert sliced.startswith(b";Generated from astronaut.png")
+    assert sliced == server.download("again/afresh.gcode")
 
 
 @pytest.mark.parametrize(
