@@ -565,6 +565,8 @@ def test_slice_from_preview_tab_adds_gcode(
         "() => ko.dataFor(document.getElementById('impression_tab')).stats().estimated_time_s"
     )
     assert abs(info["gcodeAnalysis"]["estimatedPrintTime"] - previewed_s) < 1.0
+    # and the worker wrote the previewed G-code rather than compute it again
+    assert f"{uploaded_image} from its preview" in octoprint_server.log_path.read_text()
 
 
 def test_a_gcode_name_octoprint_sanitises_still_ends_the_slice(
