@@ -18,9 +18,11 @@ process, at the worker's priority (``nice`` 10) so that both share the machine
 alike.  Medians of ``--repeat`` runs; each run is a new image for the worker
 (the preview cache is the plugin's, not the worker's, so nothing is cached).
 
-After each preview the bench slices the same job as the tab's Slice button does
-(``WorkerJob("slice", …)`` in the same warm worker), then the same picture touched,
-a new job that runs the whole pipeline: the seconds from the request to each file.
+After each preview the bench does what the tab does next, in the same warm worker: it
+slices the same job (``WorkerJob("slice", …)``) and previews the picture with the other
+intent ("Use" of the comparison's other plan); then both again with the picture touched,
+new jobs that run the whole pipeline: the seconds from each request to its file, plan and
+whole preview.
 
 Targets: the colour plan within 2× one SLIC pass after the request, the whole
 preview within 4×.
@@ -42,6 +44,11 @@ from common import PHOTOS, markdown_table, median, save_test_image
 
 PARTS = ("plan", "toolpath", "stats", "intents", "predicted")
 TARGETS = {"plan": 2.0, "done": 4.0}
+#: The intent a run "uses" after its preview (the comparison's other plan).
+OTHER = "colorimetric"
+#: What the tab does after a preview, timed: Slice, and "Use" of the other intent (its plan
+#: and its whole preview), each from what the preview kept and afresh.
+AFTER = ("slice", "slice_afresh", "use_plan", "use_afresh_plan", "use_done", "use_afresh_done")
 #: Stage times of the result shown in the second table (colour plan stages, then the pipeline's).
 STAGES = ("resample", "superpixels", "cluster", "map", "cleanup", "order", "stats",
           "load_plan", "toolpath", "gcode", "other_intent_plan", "simulate")  # fmt: skip
@@ -86,10 +93,15 @@ def _cpu_s(pid: int | None) -> float:
     return t.user + t.system
 
 
-def preview_run(path: str, warm: Any) -> dict[str, float]:
+def _tree(intent: str = "perceptual") -> dict[str, Any]:
+    from octoprint_impression.core.config import settings_from_dict, settings_to_dict
+
+    return settings_to_dict(settings_from_dict({"image": {"intent": intent}}))
+
+
+def preview_run(path: str, warm: Any, intent: str = "perceptual") -> dict[str, float]:
     """Seconds from the request to each part and to the end, the worker's CPU seconds
     (robust on a busy machine: what an idle one would take on one core) and the stage times."""
-    from octoprint_impression.core.config import Settings, settings_to_dict
     from octoprint_impression.worker import WorkerJob
 
     arrived: dict[str, float] = {}
@@ -97,7 +109,7 @@ def preview_run(path: str, warm: Any) -> dict[str, float]:
     t0 = time.perf_counter()
     job = WorkerJob(
         "preview",
-        {"image": path, "settings": settings_to_dict(Settings()), "compare_intents": True},
+        {"image": path, "settings": _tree(intent), "compare_intents": True},
         warm=warm,
         on_part=lambda name, _data: arrived.update(
             {name: time.perf_counter() - t0, f"cpu_{name}": _cpu_s(warm.pid) - cpu0}
@@ -106,18 +118,18 @@ def preview_run(path: str, warm: Any) -> dict[str, float]:
     result = job.run()
     arrived["done"] = time.perf_counter() - t0
     arrived["cpu_done"] = _cpu_s(warm.pid) - cpu0
+    arrived["plan_kept"] = float(bool(result.get("plan_kept")))
     return {**arrived, **{f"t_{k}": v for k, v in result.get("times_s", {}).items()}}
 
 
 def slice_run(path: str, warm: Any, output: str) -> tuple[float, bool]:
     """Seconds from a slice request (as the slicer makes it) to its G-code file, and whether
     the worker wrote the G-code of a preview of the same job."""
-    from octoprint_impression.core.config import Settings, settings_to_dict
     from octoprint_impression.worker import WorkerJob
 
     request = {
         "image": path,
-        "settings": settings_to_dict(Settings()),
+        "settings": _tree(),
         "source_name": os.path.basename(path),
         "output": output,
     }
@@ -152,12 +164,19 @@ def main() -> int:
                     # a new file each time: the same picture, never a cached one
                     path = save_test_image(photo, os.path.join(tmp, f"{photo}-{i}.png"))
                     run = preview_run(path, warm)
-                    # Then Slice, as the tab's next step: the same job, then the picture
-                    # touched (a new job, the whole pipeline).
+                    # Then the tab's next steps: Slice (the same job), "Use" of the other
+                    # intent; then both again with the picture touched (new jobs, the
+                    # whole pipeline).
                     run["slice"], reused = slice_run(path, warm, f"{path}.gcode")
+                    use = preview_run(path, warm, OTHER)
                     os.utime(path)
                     run["slice_afresh"], afresh_reused = slice_run(path, warm, f"{path}.2.gcode")
+                    use_afresh = preview_run(path, warm, OTHER)
                     assert reused and not afresh_reused, (reused, afresh_reused)
+                    assert use["plan_kept"] and not use_afresh["plan_kept"]
+                    for key in ("plan", "done"):
+                        run[f"use_{key}"] = use[key]
+                        run[f"use_afresh_{key}"] = use_afresh[key]
                     runs.append(run)
                 slic_s = median([r[0] for r in slic_runs])
                 slic_cpu = median([r[1] for r in slic_runs])
@@ -165,7 +184,7 @@ def main() -> int:
                 med = {k: median([r[k] for r in runs if k in r]) for k in runs[0]}
                 row = {"photo": photo, "grid": f"{grid[0]}×{grid[1]}", "slic": slic_s}
                 row["slic_cpu"] = slic_cpu
-                for key in (*PARTS, "done", "slice", "slice_afresh"):
+                for key in (*PARTS, "done", *AFTER):
                     row[key] = med.get(key, float("nan"))
                     row[f"x_{key}"] = row[key] / slic_s
                     row[f"cpu_{key}"] = med.get(f"cpu_{key}", float("nan"))
@@ -197,14 +216,18 @@ def main() -> int:
     print("\nCPU seconds do not count the time the machine gave to other processes.\n")
     print("### Stage times inside the worker (s)\n")
     print(markdown_table(["photo", *STAGES], stage_rows))
-    print("\n### Slice after the preview (wall s)\n")
-    headers = ["photo", "SLIC s", "slice after its preview s", "× SLIC"]
-    headers += ["slice afresh s", "× SLIC"]
-    keys = ["photo", "slic", "slice", "x_slice", "slice_afresh", "x_slice_afresh"]
+    print("\n### After the preview: Slice, and Use of the other intent (wall s)\n")
+    headers = ["photo", "SLIC s", "slice s", "afresh s", "× SLIC", "afresh × SLIC"]
+    headers += [f"Use {OTHER}: plan s", "afresh s", "done s", "afresh s", "done × SLIC"]
+    headers += ["afresh × SLIC"]
+    keys = ["photo", "slic", "slice", "slice_afresh", "x_slice", "x_slice_afresh"]
+    keys += ["use_plan", "use_afresh_plan", "use_done", "use_afresh_done"]
+    keys += ["x_use_done", "x_use_afresh_done"]
     print(markdown_table(headers, [[r[k] for k in keys] for r in rows]))
     print(
-        "\nThe tab's Slice after its preview: the worker writes the preview's G-code "
-        "(the same job: file, settings, name); afresh: the picture touched, the whole pipeline."
+        "\nSlice after its preview: the worker writes the preview's G-code (the same job: "
+        f"file, settings, name). Use {OTHER}: its preview from the plan the comparison made. "
+        "Afresh: the same with the picture touched (new jobs, the whole pipeline)."
     )
     print("\nTargets:\n")
     print("\n".join(verdicts))

@@ -24,7 +24,7 @@ from typing import Any
 
 from .core.config import parse_color, settings_from_dict, settings_to_dict
 from .core.errors import ConfigError
-from .recent_gcode import RecentGcode, RecentSlice, slice_key
+from .recent_jobs import GCODE_MAX_CHARS, RecentItems, RecentSlice, plans_key, slice_key
 
 __all__ = ["JOBS"]
 
@@ -41,21 +41,23 @@ def _settings(request: dict[str, Any]) -> Any:
 # --------------------------------------------------------------------------- painting
 
 
-#: The G-code of this child's last previews, for a slice of the same job (:mod:`.recent_gcode`).
-RECENT = RecentGcode()
+#: What this child's last previews made (:mod:`.recent_jobs`): their G-code, for a slice of
+#: the same job, and the last picture's plans, for its preview with the other intent.
+RECENT_GCODE: RecentItems[RecentSlice] = RecentItems(GCODE_MAX_CHARS, lambda item: len(item.text))
+RECENT_PLANS: RecentItems[Any] = RecentItems(1)
 
 
 def slice_job(request: dict[str, Any], progress: Any) -> dict[str, Any]:
     """The G-code of an image, written into the job's work directory.
 
     A preview of the same file with the same settings in this child left its G-code
-    text behind (``RECENT``): that text is written instead (``from_preview``).
+    text behind (``RECENT_GCODE``): that text is written instead (``from_preview``).
     """
     from .core.fileio import atomic_output
     from .core.pipeline import convert
 
     out = os.path.join(request["workdir"], "out.gcode")
-    recent = RECENT.get(
+    recent = RECENT_GCODE.get(
         slice_key(request["image"], request["settings"], request.get("source_name"))
     )
     if recent is not None:
@@ -84,8 +86,9 @@ def preview_job(request: dict[str, Any], progress: Any) -> dict[str, Any]:
     Progressive: each part (the colour plan, the toolpaths, the figures, the
     compared intents, the predicted print) goes to ``progress.part`` as soon
     as it exists; the worker merges them into the result, which adds the
-    seconds per stage (``times_s``).  The G-code text stays in ``RECENT`` for
-    a slice of the same job.
+    seconds per stage (``times_s``).  The G-code text stays in ``RECENT_GCODE``
+    for a slice of the same job, the picture and both intents' plans in
+    ``RECENT_PLANS`` for a preview of it with the other intent.
     """
     from .core import preview_payload as pp
     from .core.pipeline import preview
@@ -109,20 +112,28 @@ def preview_job(request: dict[str, Any], progress: Any) -> dict[str, Any]:
             part = {"predicted": pp.predicted_payload(value)}
         progress.part(name, part)
 
+    image, tree = request["image"], request["settings"]
+    plans = plans_key(image, tree) if isinstance(image, str) else None
     result = preview(
-        request["image"],
+        image,
         _settings(request),
         progress=progress,
         source_name=request.get("source_name"),
         predict=True,
         compare_intents=bool(request.get("compare_intents")),
         on_part=on_part,
+        known=RECENT_PLANS.get(plans),
     )
-    if isinstance(request["image"], str) and result.gcode_text is not None:
-        key = slice_key(request["image"], request["settings"], request.get("source_name"))
-        RECENT.keep(key, RecentSlice(result.gcode_text, result.analysis, result.stats))
+    RECENT_PLANS.keep(plans, result.known())
+    if plans is not None and result.gcode_text is not None:
+        RECENT_GCODE.keep(
+            slice_key(image, tree, request.get("source_name")),
+            RecentSlice(result.gcode_text, result.analysis, result.stats),
+        )
     # seconds per stage (the pipeline's and the colour plan's own), for the log and benchmarks
-    return {"times_s": {**result.plan.stats.get("times_s", {}), **result.stats["times_s"]}}
+    kept = bool(result.stats.get("plan_kept"))
+    plan_times = {} if kept else result.plan.stats.get("times_s", {})
+    return {"times_s": {**plan_times, **result.stats["times_s"]}, "plan_kept": kept}
 
 
 def _hex(text: str) -> str:

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .job_manager import JOB_TIME_LIMIT_S, BackgroundJob, JobManager, new_job_id
-from .recent_gcode import job_key
+from .recent_jobs import job_key
 from .worker import WarmWorker, WorkerJob
 
 __all__ = ["PreviewCache", "PreviewJob", "PreviewManager"]

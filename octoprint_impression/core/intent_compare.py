@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -25,7 +26,14 @@ from .colorplan.planner import PreparedPicture, make_color_plan
 from .config import INTENTS, Settings
 from .progress import Progress
 
-__all__ = ["LIGHTNESS_BLUR_MM", "IntentPlan", "lightness_correlation", "other_intent", "plan_other"]
+__all__ = [
+    "LIGHTNESS_BLUR_MM",
+    "IntentPlan",
+    "KnownPlans",
+    "lightness_correlation",
+    "other_intent",
+    "plan_other",
+]
 
 #: Blur of the lightness correlation, as in the benchmark's intent table.
 LIGHTNESS_BLUR_MM = 1.0
@@ -52,6 +60,20 @@ class IntentPlan:
     plan: ColorPlan
     mean_delta_e00: float
     lightness_r: float
+
+
+@dataclass(frozen=True)
+class KnownPlans:
+    """A prepared picture and colour plans made from it, by rendering intent.
+
+    What a preview leaves for the next preview of the same picture with the same settings
+    but the intent: the comparison made the other intent's plan from this very picture
+    (:func:`plan_other`), so "Use" of it starts from both plans.  Plans are deterministic,
+    so a kept plan is the plan :func:`~.colorplan.make_color_plan` would make again.
+    """
+
+    prepared: PreparedPicture
+    plans: Mapping[str, ColorPlan] = field(default_factory=dict)
 
 
 def other_intent(intent: str) -> str:
@@ -108,17 +130,26 @@ def intent_plan(plan: ColorPlan, prepared: PreparedPicture) -> IntentPlan:
 
 
 def plan_other(
-    prepared: PreparedPicture, settings: Settings, progress: Progress = Progress()
+    prepared: PreparedPicture,
+    settings: Settings,
+    progress: Progress = Progress(),
+    known: Mapping[str, ColorPlan] | None = None,
 ) -> IntentPlan:
     """The colour plan of the intent ``settings`` do not choose, from the same picture.
+
+    ``known``: plans already made from ``prepared`` by intent; the other intent's, when
+    there, is taken as it is.
 
     Raises
     ------
     ConfigError, NothingToPrint, Cancelled
         As :func:`~.colorplan.make_color_plan`.
     """
-    other = dataclasses.replace(
-        settings,
-        image=dataclasses.replace(settings.image, intent=other_intent(settings.image.intent)),
-    )
-    return intent_plan(make_color_plan(prepared, other, progress), prepared)
+    intent = other_intent(settings.image.intent)
+    plan = (known or {}).get(intent)
+    if plan is None:
+        other = dataclasses.replace(
+            settings, image=dataclasses.replace(settings.image, intent=intent)
+        )
+        plan = make_color_plan(prepared, other, progress)
+    return intent_plan(plan, prepared)

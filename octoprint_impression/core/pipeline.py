@@ -21,7 +21,12 @@ from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
 from .colorplan.model import ColorPlan
-from .colorplan.planner import load_for_settings, make_color_plan, prepare_picture
+from .colorplan.planner import (
+    PreparedPicture,
+    load_for_settings,
+    make_color_plan,
+    prepare_picture,
+)
 from .config import Settings
 from .filament_fit import filament_fit
 from .fileio import atomic_output
@@ -29,7 +34,7 @@ from .gcode.estimate import GcodeStats
 from .gcode.format import NullSink
 from .gcode.writer import check_settings, write_gcode
 from .image.io import LoadedImage
-from .intent_compare import IntentPlan, intent_plan, plan_other
+from .intent_compare import IntentPlan, KnownPlans, intent_plan, plan_other
 from .jsonsafe import json_safe
 from .progress import Progress
 from .simulate.evaluate import Evaluation, evaluate
@@ -96,6 +101,16 @@ class PreviewResult:
     #: With ``preview(..., predict=True)``: the G-code text the simulation read, the
     #: very text :func:`convert` writes for the same image, settings and source name.
     gcode_text: str | None = None
+    #: The picture on the print grid with its superpixels, that the plans were made from.
+    prepared: PreparedPicture | None = None
+
+    def known(self) -> KnownPlans | None:
+        """The prepared picture and the plans of both intents, for :func:`preview`'s ``known``."""
+        if self.prepared is None:
+            return None
+        plans = {str(self.plan.stats.get("intent")): self.plan}
+        plans.update((item.intent, item.plan) for item in self.intents)
+        return KnownPlans(self.prepared, plans)
 
 
 def _timed(fn: Callable[[], T]) -> tuple[T, float]:
@@ -195,6 +210,29 @@ def convert(
     )
 
 
+def _preview_plan(
+    image: LoadedImage,
+    settings: Settings,
+    known: KnownPlans | None,
+    progress: Progress,
+    times: dict[str, float],
+) -> tuple[PreparedPicture, ColorPlan]:
+    """The preview's prepared picture and colour plan: those ``known`` holds, or made now."""
+    lo, hi = STAGES["plan"]
+    if known is None:
+        prepared = prepare_picture(image, settings, progress.sub(lo, hi), times)
+    else:
+        prepared = known.prepared
+    plan = (known.plans if known is not None else {}).get(settings.image.intent)
+    if plan is not None:
+        times["load_plan"] = 0.0
+        return prepared, plan
+    plan, times["load_plan"] = _timed(
+        lambda: make_color_plan(prepared, settings, progress.sub(lo, hi))
+    )
+    return prepared, plan
+
+
 def preview(
     image: str | os.PathLike[str] | LoadedImage,
     settings: Settings,
@@ -204,6 +242,7 @@ def preview(
     predict: bool = False,
     compare_intents: bool = False,
     on_part: Callable[[str, Any], None] | None = None,
+    known: KnownPlans | None = None,
 ) -> PreviewResult:
     """Run the pipeline without writing a file, for the UI preview.
 
@@ -223,6 +262,10 @@ def preview(
     ``"toolpath"`` (the Toolpath), ``"gcode"`` (its GcodeStats), ``"intents"``
     (the IntentPlans) and ``"predicted"`` (the Evaluation), in that order.
 
+    ``known``: the picture prepared for these settings (whatever their intent)
+    and plans made from it (``PreviewResult.known()`` of an earlier preview): the
+    preview starts from them instead of segmenting and planning again.
+
     Raises
     ------
     ImageError, ConfigError, PlacementError, NothingToPrint, Cancelled
@@ -236,12 +279,9 @@ def preview(
     # Once, for the plans, the comparison and the filament fit.
     image = load_for_settings(image, settings)
     check_settings(settings)  # a typo in a template fails now, not after the plan
-    lo, hi = STAGES["plan"]
     times: dict[str, float] = {}
-    plan_input = prepare_picture(image, settings, job.sub(lo, hi), times)
-    plan, times["load_plan"] = _timed(
-        lambda: make_color_plan(plan_input, settings, job.sub(lo, hi))
-    )
+    plan_input, plan = _preview_plan(image, settings, known, job, times)
+    kept = known.plans if known is not None else {}
     emit("plan", plan)
     # The warning that the filaments cannot make the picture needs only the plan (and the
     # picture as the plan saw it): it shows with the plan, before the toolpaths.
@@ -259,7 +299,7 @@ def preview(
     intents: tuple[IntentPlan, ...] = ()
     if compare_intents:
         other, times["other_intent_plan"] = _timed(
-            lambda: plan_other(plan_input, settings, progress.sub(job_end, tail))
+            lambda: plan_other(plan_input, settings, progress.sub(job_end, tail), kept)
         )
         intents = (intent_plan(plan, plan_input), other)
         emit("intents", intents)
@@ -272,14 +312,17 @@ def preview(
         )
         progress.report(1.0)
         emit("predicted", predicted)
+    summary = _summary(plan, toolpath, gcode, times)
+    summary["plan_kept"] = kept.get(settings.image.intent) is plan  # its stage times are older
     return PreviewResult(
         plan,
         toolpath,
         gcode,
         gcode.to_analysis(),
-        _summary(plan, toolpath, gcode, times),
+        summary,
         predicted,
         intents,
         None if fit is None else fit.as_dict(),
         text,
+        plan_input,
     )

@@ -60,6 +60,27 @@ def test_comparing_leaves_the_job_as_it_is_and_plans_the_other_intent_exactly(
     assert seen == sorted(seen) and seen[-1] == pytest.approx(1.0)
 
 
+def test_using_the_other_intent_starts_from_the_kept_plans_and_makes_the_same_job(
+    photo: str,
+) -> None:
+    first = preview(photo, _settings("perceptual"), predict=True, compare_intents=True)
+    known = first.known()
+    assert known is not None and set(known.plans) == {"perceptual", "colorimetric"}
+    # "Use" the colorimetric plan of the comparison: the same preview as one made afresh
+    other = _settings("colorimetric")
+    used = preview(photo, other, predict=True, compare_intents=True, known=known)
+    afresh = preview(photo, other, predict=True, compare_intents=True)
+    assert used.stats["plan_kept"] and not afresh.stats["plan_kept"]
+    assert used.plan is first.intents[1].plan
+    assert np.array_equal(used.plan.cells, afresh.plan.cells)
+    assert used.gcode_text == afresh.gcode_text
+    assert used.predicted.figures["top"] == afresh.predicted.figures["top"]
+    assert [(i.intent, i.mean_delta_e00, i.lightness_r) for i in used.intents] == [
+        (i.intent, i.mean_delta_e00, i.lightness_r) for i in afresh.intents
+    ]
+    assert used.fit == afresh.fit
+
+
 def test_lightness_correlation_tells_kept_from_inverted_structure(tmp_path) -> None:
     # a grey ramp; its plan keeps the order of lightness, the same plan with the mixes
     # swapped end for end inverts it

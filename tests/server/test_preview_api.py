@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import base64
+import os
+import time
 from pathlib import Path
 from typing import Any
 
@@ -207,13 +209,15 @@ def test_a_preview_compares_both_rendering_intents(
     # Without the option: the chosen intent's job only.
     plain = _post(server, base)
     assert plain.status_code == 202, plain.text
-    assert "intents" not in _wait_job(server, plain.json()["job"])["result"]
+    alone = _wait_job(server, plain.json()["job"])["result"]
+    assert "intents" not in alone and alone["plan_kept"] is False
 
     # With it: not answered from the plain preview's cache entry, and both plans come back,
     # the chosen intent's first (its picture is the job's plan), each with its figures.
     compared = _post(server, dict(base, compare_intents=True))
     assert compared.status_code == 202, compared.text
     result = _wait_job(server, compared.json()["job"])["result"]
+    assert result["plan_kept"] is True  # the plain preview's plan, the other one made now
     chosen, other = result["intents"]
     assert (chosen["intent"], other["intent"]) == ("colorimetric", "perceptual")
     assert chosen["plan_png"] == result["plan_png"]
@@ -226,22 +230,30 @@ def test_a_preview_compares_both_rendering_intents(
     assert chosen["mean_delta_e00"] <= other["mean_delta_e00"]
     assert other["lightness_r"] > chosen["lightness_r"]
 
-    # The compared plan is the very plan that intent's own preview makes (one shared SLIC
-    # pass gives the same plan as a job of its own).
-    flipped = _post(
-        server,
-        dict(
-            base,
-            compare_intents=True,
-            overrides={**base["overrides"], "image.intent": "perceptual"},
-        ),
+    # "Use" the other intent: that preview starts from the plans the comparison made...
+    flip = dict(
+        base, compare_intents=True, overrides={**base["overrides"], "image.intent": "perceptual"}
     )
+    flipped = _post(server, flip)
     assert flipped.status_code == 202, flipped.text
-    again = _wait_job(server, flipped.json()["job"])["result"]["intents"]
-    assert [p["intent"] for p in again] == ["perceptual", "colorimetric"]
-    assert again[0]["plan_png"] == other["plan_png"] and again[1]["plan_png"] == chosen["plan_png"]
-    assert again[0]["mean_delta_e00"] == other["mean_delta_e00"]
-    assert again[0]["lightness_r"] == other["lightness_r"]
+    used = _wait_job(server, flipped.json()["job"])["result"]
+    assert used["plan_kept"] is True
+    assert "superpixels" not in used["times_s"]  # no second SLIC pass
+    assert [p["intent"] for p in used["intents"]] == ["perceptual", "colorimetric"]
+    assert used["plan_png"] == other["plan_png"]
+    assert used["intents"][1]["plan_png"] == chosen["plan_png"]
+
+    # ... and is the very preview that intent makes from the file on its own (the picture
+    # touched: a new job, planned afresh from one SLIC pass).
+    upload = server.basedir / "uploads" / "preview" / "intents.png"
+    os.utime(upload, ns=(time.time_ns(), time.time_ns()))
+    fresh = _post(server, flip)
+    assert fresh.status_code == 202, fresh.text
+    afresh = _wait_job(server, fresh.json()["job"])["result"]
+    assert afresh["plan_kept"] is False and "superpixels" in afresh["times_s"]
+    for key in ("plan_png", "stats", "intents"):
+        assert used[key] == afresh[key], key
+    assert used["predicted"]["top_png"] == afresh["predicted"]["top_png"]
 
     # A wrong type is refused readably.
     bad = _post(server, dict(base, compare_intents="yes"))
