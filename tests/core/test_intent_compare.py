@@ -18,9 +18,14 @@ from PIL import Image
 
 from octoprint_impression.core.colorplan.planner import make_color_plan, prepare_picture
 from octoprint_impression.core.config import settings_from_dict
-from octoprint_impression.core.intent_compare import lightness_correlation, other_intent
+from octoprint_impression.core.intent_compare import (
+    lightness_correlation,
+    other_intent,
+    plan_other,
+)
 from octoprint_impression.core.pipeline import preview
 from octoprint_impression.core.progress import Progress
+from octoprint_impression.recent_jobs import PLAN_FREE_GROUPS
 
 
 @pytest.fixture(scope="module")
@@ -79,6 +84,27 @@ def test_using_the_other_intent_starts_from_the_kept_plans_and_makes_the_same_jo
         (i.intent, i.mean_delta_e00, i.lightness_r) for i in afresh.intents
     ]
     assert used.fit == afresh.fit
+
+
+class _Unreadable:
+    """A settings group that fails the test when anything of it is read."""
+
+    def __init__(self, group: str) -> None:
+        self.group = group
+
+    def __getattr__(self, name: str) -> None:
+        raise AssertionError(f"the colour plan read {self.group}.{name}")
+
+
+def test_no_colour_plan_reads_the_groups_its_kept_plans_are_shared_across(photo: str) -> None:
+    # The worker keeps a picture's plans for previews whose settings differ in these groups
+    # (another toolpath strategy): were a plan to read them, that would be wrong.
+    for intent in ("perceptual", "colorimetric"):
+        unreadable = {group: _Unreadable(group) for group in PLAN_FREE_GROUPS}
+        settings = dataclasses.replace(_settings(intent), **unreadable)
+        prepared = prepare_picture(photo, settings)
+        make_color_plan(prepared, settings)
+        plan_other(prepared, settings)
 
 
 def test_lightness_correlation_tells_kept_from_inverted_structure(tmp_path) -> None:

@@ -243,6 +243,14 @@ def test_a_preview_compares_both_rendering_intents(
     assert used["plan_png"] == other["plan_png"]
     assert used["intents"][1]["plan_png"] == chosen["plan_png"]
 
+    # Another toolpath strategy: the same plans (no plan reads the toolpath's settings).
+    walk = {**flip["overrides"], "toolpath.strategy": "walk"}
+    walked = _post(server, dict(flip, overrides=walk))
+    assert walked.status_code == 202, walked.text
+    walked = _wait_job(server, walked.json()["job"])["result"]
+    assert walked["plan_kept"] is True and walked["plan_png"] == used["plan_png"]
+    assert walked["toolpath"] != used["toolpath"]
+
     # ... and is the very preview that intent makes from the file on its own (the picture
     # touched: a new job, planned afresh from one SLIC pass).
     upload = server.basedir / "uploads" / "preview" / "intents.png"
