@@ -24,7 +24,7 @@ from typing import Any
 
 from .core.config import parse_color, settings_from_dict, settings_to_dict
 from .core.errors import ConfigError
-from .recent_jobs import GCODE_MAX_CHARS, RecentItems, RecentSlice, plans_key, slice_key
+from .recent_jobs import GCODE_MAX_CHARS, RecentItems, RecentSlice, picture_key, slice_key
 
 __all__ = ["JOBS"]
 
@@ -42,7 +42,7 @@ def _settings(request: dict[str, Any]) -> Any:
 
 
 #: What this child's last previews made (:mod:`.recent_jobs`): their G-code, for a slice of
-#: the same job, and the last picture's plans, for its preview with the other intent.
+#: the same job, and the last picture prepared with its plans, for its next preview.
 RECENT_GCODE: RecentItems[RecentSlice] = RecentItems(GCODE_MAX_CHARS, lambda item: len(item.text))
 RECENT_PLANS: RecentItems[Any] = RecentItems(1)
 
@@ -87,8 +87,8 @@ def preview_job(request: dict[str, Any], progress: Any) -> dict[str, Any]:
     compared intents, the predicted print) goes to ``progress.part`` as soon
     as it exists; the worker merges them into the result, which adds the
     seconds per stage (``times_s``).  The G-code text stays in ``RECENT_GCODE``
-    for a slice of the same job, the picture and both intents' plans in
-    ``RECENT_PLANS`` for a preview of it with the other intent.
+    for a slice of the same job, the prepared picture and its plans in
+    ``RECENT_PLANS`` for the next preview of the file.
     """
     from .core import preview_payload as pp
     from .core.pipeline import preview
@@ -113,7 +113,7 @@ def preview_job(request: dict[str, Any], progress: Any) -> dict[str, Any]:
         progress.part(name, part)
 
     image, tree = request["image"], request["settings"]
-    plans = plans_key(image, tree) if isinstance(image, str) else None
+    picture = picture_key(image) if isinstance(image, str) else None
     result = preview(
         image,
         _settings(request),
@@ -122,10 +122,10 @@ def preview_job(request: dict[str, Any], progress: Any) -> dict[str, Any]:
         predict=True,
         compare_intents=bool(request.get("compare_intents")),
         on_part=on_part,
-        known=RECENT_PLANS.get(plans),
+        known=RECENT_PLANS.get(picture),
     )
-    RECENT_PLANS.keep(plans, result.known())
-    if plans is not None and result.gcode_text is not None:
+    RECENT_PLANS.keep(picture, result.known)
+    if picture is not None and result.gcode_text is not None:
         RECENT_GCODE.keep(
             slice_key(image, tree, request.get("source_name")),
             RecentSlice(result.gcode_text, result.analysis, result.stats),

@@ -8,10 +8,11 @@ Two steps of the Impression tab repeat work a preview has just done:
   :func:`slice_key` matches writes the kept text instead.  It is the G-code
   :func:`~.core.pipeline.convert` writes, byte for byte: the preview makes it with the same
   plan, toolpath and writer from the same settings.
-- **Use** the other rendering intent of the comparison: the preview made that intent's
-  colour plan from the same prepared picture, so the preview with the other intent starts
-  from both plans (:class:`~.core.intent_compare.KnownPlans`, under :func:`plans_key`); so
-  does a preview with another toolpath strategy, which no plan reads.
+- **Use** the other rendering intent of the comparison, or another toolpath strategy,
+  number of colours or palette mode: the preview prepared (resampled and segmented) the
+  picture and made both intents' plans, so the next preview of the file starts from the
+  picture and from any plan it can use (:class:`~.core.intent_compare.KnownPlans`, under
+  :func:`picture_key`; :mod:`~.core.colorplan.reads` says which settings each depends on).
 
 The server tests compare a slice answered from a preview with one computed afresh, and a
 preview started from kept plans with one started afresh.  This module must not import
@@ -20,7 +21,6 @@ OctoPrint or the numeric stack: the parent's preview cache uses :func:`job_key`.
 
 from __future__ import annotations
 
-import copy
 import hashlib
 import json
 import os
@@ -30,7 +30,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
-__all__ = ["PLAN_FREE_GROUPS", "RecentItems", "RecentSlice", "job_key", "plans_key", "slice_key"]
+__all__ = ["RecentItems", "RecentSlice", "job_key", "picture_key", "slice_key"]
 
 T = TypeVar("T")
 
@@ -68,24 +68,14 @@ def slice_key(abs_path: str, settings_tree: dict[str, Any], source_name: str | N
         return None
 
 
-#: Settings groups no colour plan reads: the toolpath's and the retraction's.  A test
-#: plans with both groups unreadable, so a plan that came to read them would fail it.
-PLAN_FREE_GROUPS = ("toolpath", "retraction")
+def picture_key(abs_path: str) -> str | None:
+    """The key of what a preview prepared and planned of a file; None if the file is gone.
 
-
-def plans_key(abs_path: str, settings_tree: dict[str, Any]) -> str | None:
-    """The key of a picture's colour plans for every rendering intent; None if the file is gone.
-
-    The settings but the intent (both intents' plans are made from one prepared picture)
-    and the groups no plan reads (:data:`PLAN_FREE_GROUPS`): a preview with another
-    toolpath strategy starts from the same plans.
+    The file's identity alone: the plans it keeps say which settings they are for
+    (:class:`~.core.intent_compare.KnownPlans`).
     """
-    tree = copy.deepcopy(settings_tree)
-    tree.get("image", {}).pop("intent", None)
-    for group in PLAN_FREE_GROUPS:
-        tree.pop(group, None)
     try:
-        return job_key(abs_path, tree, {"plans": True})
+        return job_key(abs_path, {}, {"picture": True})
     except OSError:
         return None
 

@@ -23,12 +23,14 @@ import numpy as np
 
 from .colorplan.model import ColorPlan
 from .colorplan.planner import PreparedPicture, make_color_plan
+from .colorplan.reads import plan_key, prepare_key
 from .config import INTENTS, Settings
 from .progress import Progress
 
 __all__ = [
     "LIGHTNESS_BLUR_MM",
     "IntentPlan",
+    "MAX_KNOWN_PLANS",
     "KnownPlans",
     "lightness_correlation",
     "other_intent",
@@ -62,18 +64,45 @@ class IntentPlan:
     lightness_r: float
 
 
+#: Plans a :class:`KnownPlans` holds at most (the newest; 1.6 MB each at the default size).
+MAX_KNOWN_PLANS = 6
+
+
 @dataclass(frozen=True)
 class KnownPlans:
-    """A prepared picture and colour plans made from it, by rendering intent.
+    """A prepared picture and colour plans made from it, for the next preview of the file.
 
-    What a preview leaves for the next preview of the same picture with the same settings
-    but the intent: the comparison made the other intent's plan from this very picture
-    (:func:`plan_other`), so "Use" of it starts from both plans.  Plans are deterministic,
-    so a kept plan is the plan :func:`~.colorplan.make_color_plan` would make again.
+    ``prepared_for`` is :func:`~.colorplan.reads.prepare_key` of the settings the picture
+    was prepared with; ``plans`` maps :func:`~.colorplan.reads.plan_key` of a plan's
+    settings to the plan.  Plans are deterministic, so a kept plan is the plan
+    :func:`~.colorplan.make_color_plan` would make again from the same picture.
     """
 
+    prepared_for: str
     prepared: PreparedPicture
     plans: Mapping[str, ColorPlan] = field(default_factory=dict)
+
+    def usable_for(self, settings: Settings) -> bool:
+        """Whether a job with ``settings`` prepares the picture as this one was prepared."""
+        return self.prepared_for == prepare_key(settings)
+
+    def plan_for(self, settings: Settings) -> ColorPlan | None:
+        """The kept plan a job with ``settings`` would make, or None."""
+        return self.plans.get(plan_key(settings)) if self.usable_for(settings) else None
+
+    def with_plans(self, settings: Settings, *plans: ColorPlan) -> KnownPlans:
+        """These plans and ``plans`` (each made with ``settings`` but its own intent)."""
+        kept = dict(self.plans)
+        for plan in plans:
+            key = plan_key(_with_intent(settings, str(plan.stats.get("intent"))))
+            kept.pop(key, None)
+            kept[key] = plan
+        newest = dict(list(kept.items())[-MAX_KNOWN_PLANS:])
+        return dataclasses.replace(self, plans=newest)
+
+
+def _with_intent(settings: Settings, intent: str) -> Settings:
+    return dataclasses.replace(settings, image=dataclasses.replace(settings.image, intent=intent))
 
 
 def other_intent(intent: str) -> str:
@@ -133,23 +162,20 @@ def plan_other(
     prepared: PreparedPicture,
     settings: Settings,
     progress: Progress = Progress(),
-    known: Mapping[str, ColorPlan] | None = None,
+    known: KnownPlans | None = None,
 ) -> IntentPlan:
     """The colour plan of the intent ``settings`` do not choose, from the same picture.
 
-    ``known``: plans already made from ``prepared`` by intent; the other intent's, when
-    there, is taken as it is.
+    ``known``: plans already made from ``prepared``; the other intent's, when there, is
+    taken as it is.
 
     Raises
     ------
     ConfigError, NothingToPrint, Cancelled
         As :func:`~.colorplan.make_color_plan`.
     """
-    intent = other_intent(settings.image.intent)
-    plan = (known or {}).get(intent)
+    other = _with_intent(settings, other_intent(settings.image.intent))
+    plan = known.plan_for(other) if known is not None else None
     if plan is None:
-        other = dataclasses.replace(
-            settings, image=dataclasses.replace(settings.image, intent=intent)
-        )
         plan = make_color_plan(prepared, other, progress)
     return intent_plan(plan, prepared)

@@ -22,11 +22,11 @@ from typing import Any, TypeVar
 
 from .colorplan.model import ColorPlan
 from .colorplan.planner import (
-    PreparedPicture,
     load_for_settings,
     make_color_plan,
     prepare_picture,
 )
+from .colorplan.reads import prepare_key
 from .config import Settings
 from .filament_fit import filament_fit
 from .fileio import atomic_output
@@ -101,16 +101,8 @@ class PreviewResult:
     #: With ``preview(..., predict=True)``: the G-code text the simulation read, the
     #: very text :func:`convert` writes for the same image, settings and source name.
     gcode_text: str | None = None
-    #: The picture on the print grid with its superpixels, that the plans were made from.
-    prepared: PreparedPicture | None = None
-
-    def known(self) -> KnownPlans | None:
-        """The prepared picture and the plans of both intents, for :func:`preview`'s ``known``."""
-        if self.prepared is None:
-            return None
-        plans = {str(self.plan.stats.get("intent")): self.plan}
-        plans.update((item.intent, item.plan) for item in self.intents)
-        return KnownPlans(self.prepared, plans)
+    #: The prepared picture and the plans made of it, for the next preview's ``known``.
+    known: KnownPlans | None = None
 
 
 def _timed(fn: Callable[[], T]) -> tuple[T, float]:
@@ -216,21 +208,20 @@ def _preview_plan(
     known: KnownPlans | None,
     progress: Progress,
     times: dict[str, float],
-) -> tuple[PreparedPicture, ColorPlan]:
-    """The preview's prepared picture and colour plan: those ``known`` holds, or made now."""
+) -> tuple[KnownPlans, ColorPlan]:
+    """The preview's prepared picture (in ``KnownPlans``) and colour plan: kept, or made now."""
     lo, hi = STAGES["plan"]
-    if known is None:
+    if known is None or not known.usable_for(settings):
         prepared = prepare_picture(image, settings, progress.sub(lo, hi), times)
-    else:
-        prepared = known.prepared
-    plan = (known.plans if known is not None else {}).get(settings.image.intent)
+        known = KnownPlans(prepare_key(settings), prepared)
+    plan = known.plan_for(settings)
     if plan is not None:
         times["load_plan"] = 0.0
-        return prepared, plan
+        return known, plan
     plan, times["load_plan"] = _timed(
-        lambda: make_color_plan(prepared, settings, progress.sub(lo, hi))
+        lambda: make_color_plan(known.prepared, settings, progress.sub(lo, hi))
     )
-    return prepared, plan
+    return known, plan
 
 
 def preview(
@@ -262,9 +253,10 @@ def preview(
     ``"toolpath"`` (the Toolpath), ``"gcode"`` (its GcodeStats), ``"intents"``
     (the IntentPlans) and ``"predicted"`` (the Evaluation), in that order.
 
-    ``known``: the picture prepared for these settings (whatever their intent)
-    and plans made from it (``PreviewResult.known()`` of an earlier preview): the
-    preview starts from them instead of segmenting and planning again.
+    ``known``: a picture prepared and plans made from it by an earlier preview of
+    the same image (its ``PreviewResult.known``): the preview starts from the
+    picture when these settings prepare it alike, and from a plan when they make
+    it alike (:mod:`.colorplan.reads`), instead of segmenting and planning again.
 
     Raises
     ------
@@ -280,8 +272,8 @@ def preview(
     image = load_for_settings(image, settings)
     check_settings(settings)  # a typo in a template fails now, not after the plan
     times: dict[str, float] = {}
-    plan_input, plan = _preview_plan(image, settings, known, job, times)
-    kept = known.plans if known is not None else {}
+    kept, plan = _preview_plan(image, settings, known, job, times)
+    plan_input = kept.prepared
     emit("plan", plan)
     # The warning that the filaments cannot make the picture needs only the plan (and the
     # picture as the plan saw it): it shows with the plan, before the toolpaths.
@@ -313,7 +305,7 @@ def preview(
         progress.report(1.0)
         emit("predicted", predicted)
     summary = _summary(plan, toolpath, gcode, times)
-    summary["plan_kept"] = kept.get(settings.image.intent) is plan  # its stage times are older
+    summary["plan_kept"] = kept.plan_for(settings) is plan  # its stage times are older
     return PreviewResult(
         plan,
         toolpath,
@@ -324,5 +316,5 @@ def preview(
         intents,
         None if fit is None else fit.as_dict(),
         text,
-        plan_input,
+        kept.with_plans(settings, plan, *(item.plan for item in intents)),
     )

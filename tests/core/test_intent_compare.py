@@ -17,6 +17,7 @@ import skimage.data
 from PIL import Image
 
 from octoprint_impression.core.colorplan.planner import make_color_plan, prepare_picture
+from octoprint_impression.core.colorplan.reads import PLAN_FREE_GROUPS, PREPARE_READS
 from octoprint_impression.core.config import settings_from_dict
 from octoprint_impression.core.intent_compare import (
     lightness_correlation,
@@ -25,7 +26,6 @@ from octoprint_impression.core.intent_compare import (
 )
 from octoprint_impression.core.pipeline import preview
 from octoprint_impression.core.progress import Progress
-from octoprint_impression.recent_jobs import PLAN_FREE_GROUPS
 
 
 @pytest.fixture(scope="module")
@@ -69,10 +69,11 @@ def test_using_the_other_intent_starts_from_the_kept_plans_and_makes_the_same_jo
     photo: str,
 ) -> None:
     first = preview(photo, _settings("perceptual"), predict=True, compare_intents=True)
-    known = first.known()
-    assert known is not None and set(known.plans) == {"perceptual", "colorimetric"}
+    known = first.known
+    assert known is not None and len(known.plans) == 2
     # "Use" the colorimetric plan of the comparison: the same preview as one made afresh
     other = _settings("colorimetric")
+    assert known.plan_for(other) is first.intents[1].plan
     used = preview(photo, other, predict=True, compare_intents=True, known=known)
     afresh = preview(photo, other, predict=True, compare_intents=True)
     assert used.stats["plan_kept"] and not afresh.stats["plan_kept"]
@@ -87,24 +88,57 @@ def test_using_the_other_intent_starts_from_the_kept_plans_and_makes_the_same_jo
 
 
 class _Unreadable:
-    """A settings group that fails the test when anything of it is read."""
+    """Settings that fail the test when anything of them but ``allowed`` is read."""
 
-    def __init__(self, group: str) -> None:
-        self.group = group
+    def __init__(self, group: str, values: object = None, allowed: tuple[str, ...] = ()) -> None:
+        self.group, self.values, self.allowed = group, values, allowed
 
-    def __getattr__(self, name: str) -> None:
-        raise AssertionError(f"the colour plan read {self.group}.{name}")
+    def __getattr__(self, name: str) -> object:
+        if name in self.allowed:
+            return getattr(self.values, name)
+        raise AssertionError(f"read {self.group}.{name}")
 
 
-def test_no_colour_plan_reads_the_groups_its_kept_plans_are_shared_across(photo: str) -> None:
-    # The worker keeps a picture's plans for previews whose settings differ in these groups
-    # (another toolpath strategy): were a plan to read them, that would be wrong.
+def _reading_only(settings, reads: dict) -> object:
+    """``settings`` with every group or field outside ``reads`` (None: a whole group) unreadable."""
+    groups = {}
+    for f in dataclasses.fields(settings):
+        if f.name not in reads:
+            groups[f.name] = _Unreadable(f.name)
+        elif reads[f.name] is not None:
+            groups[f.name] = _Unreadable(f.name, getattr(settings, f.name), reads[f.name])
+    return dataclasses.replace(settings, **groups)
+
+
+def test_the_picture_and_the_plans_read_only_the_settings_they_are_kept_by(photo: str) -> None:
+    # The worker keeps a prepared picture for previews whose settings agree on what
+    # PREPARE_READS lists, and a picture's plans for those that differ only in the groups no
+    # plan reads: were a stage to read more, reusing them would be wrong.
     for intent in ("perceptual", "colorimetric"):
-        unreadable = {group: _Unreadable(group) for group in PLAN_FREE_GROUPS}
-        settings = dataclasses.replace(_settings(intent), **unreadable)
-        prepared = prepare_picture(photo, settings)
-        make_color_plan(prepared, settings)
-        plan_other(prepared, settings)
+        settings = _settings(intent)
+        prepare_picture(photo, _reading_only(settings, PREPARE_READS))
+        unread = {group: _Unreadable(group) for group in PLAN_FREE_GROUPS}
+        without = dataclasses.replace(settings, **unread)
+        prepared = prepare_picture(photo, without)
+        make_color_plan(prepared, without)
+        plan_other(prepared, without)
+
+
+def test_another_number_of_colours_starts_from_the_kept_picture(photo: str) -> None:
+    first = preview(photo, _settings("perceptual"), compare_intents=True)
+    four = dataclasses.replace(
+        _settings("perceptual"), image=dataclasses.replace(_settings("perceptual").image, k=4)
+    )
+    assert first.known.usable_for(four) and first.known.plan_for(four) is None
+    again = preview(photo, four, known=first.known)
+    afresh = preview(photo, four)
+    assert not again.stats["plan_kept"]  # a plan of its own, from the kept picture
+    assert "superpixels" in afresh.stats["times_s"] and "superpixels" not in again.stats["times_s"]
+    assert np.array_equal(again.plan.cells, afresh.plan.cells)
+    assert again.gcode.to_dict() == afresh.gcode.to_dict()
+    # another size is another grid: nothing of it is used
+    wider = dataclasses.replace(four, placement=dataclasses.replace(four.placement, width_mm=50))
+    assert not first.known.usable_for(wider)
 
 
 def test_lightness_correlation_tells_kept_from_inverted_structure(tmp_path) -> None:

@@ -250,6 +250,12 @@ def test_a_preview_compares_both_rendering_intents(
     walked = _wait_job(server, walked.json()["job"])["result"]
     assert walked["plan_kept"] is True and walked["plan_png"] == used["plan_png"]
     assert walked["toolpath"] != used["toolpath"]
+    # Another number of colours: a plan of its own, from the same segmented picture.
+    fewer = _post(server, dict(flip, overrides={**flip["overrides"], "image.k": 3}))
+    assert fewer.status_code == 202, fewer.text
+    fewer = _wait_job(server, fewer.json()["job"])["result"]
+    assert fewer["plan_kept"] is False and "superpixels" not in fewer["times_s"]
+    assert len(fewer["stats"]["mix_order"]) <= 3
 
     # ... and is the very preview that intent makes from the file on its own (the picture
     # touched: a new job, planned afresh from one SLIC pass).

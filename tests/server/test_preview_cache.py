@@ -6,7 +6,7 @@ import os
 from pathlib import Path
 
 from octoprint_impression.preview_jobs import PreviewCache, cache_key
-from octoprint_impression.recent_jobs import RecentItems, RecentSlice, plans_key, slice_key
+from octoprint_impression.recent_jobs import RecentItems, RecentSlice, picture_key, slice_key
 
 
 def test_key_changes_with_the_file_and_the_settings(tmp_path: Path) -> None:
@@ -45,17 +45,14 @@ def test_a_slice_finds_a_preview_only_for_the_same_file_settings_and_name(tmp_pa
     assert slice_key(str(tmp_path / "gone.png"), {}, None) is None
 
 
-def test_a_picture_s_plans_are_found_whatever_the_intent_but_for_nothing_else(
-    tmp_path: Path,
-) -> None:
+def test_a_picture_is_known_by_the_file_alone(tmp_path: Path) -> None:
     image = tmp_path / "a.png"
     image.write_bytes(b"one")
-    tree = {"image": {"k": 6, "intent": "perceptual"}}
-    key = plans_key(str(image), tree)
-    assert plans_key(str(image), {"image": {"k": 6, "intent": "colorimetric"}}) == key
-    assert plans_key(str(image), {"image": {"k": 7, "intent": "perceptual"}}) != key
-    assert tree == {"image": {"k": 6, "intent": "perceptual"}}  # the job's own tree stays
-    assert plans_key(str(tmp_path / "gone.png"), tree) is None
+    key = picture_key(str(image))
+    assert picture_key(str(image)) == key
+    os.utime(image, ns=(1, 2))
+    assert picture_key(str(image)) != key
+    assert picture_key(str(tmp_path / "gone.png")) is None
 
 
 def test_recent_gcode_keeps_the_latest_texts_under_its_cap() -> None:
