@@ -36,7 +36,7 @@ T = TypeVar("T")
 
 #: Characters of G-code text kept at most (ASCII: bytes).  The default painting's G-code
 #: is about 5 MB, a 200 × 200 mm painting's about 8.
-GCODE_MAX_CHARS = 48 * 1024 * 1024
+GCODE_MAX_CHARS = 24 * 1024 * 1024
 
 
 def job_key(abs_path: str, settings_tree: dict[str, Any], extra: dict[str, Any]) -> str:
