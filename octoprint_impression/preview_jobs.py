@@ -16,15 +16,13 @@ from __future__ import annotations
 
 import json
 import logging
-import threading
 import time
-from collections import OrderedDict
 from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
 from typing import Any
 
 from .job_manager import JOB_TIME_LIMIT_S, BackgroundJob, JobManager, new_job_id
-from .recent_jobs import job_key
+from .recent_jobs import RecentItems, job_key
 from .worker import WarmWorker, WorkerJob
 
 __all__ = ["PreviewCache", "PreviewJob", "PreviewManager"]
@@ -48,42 +46,19 @@ def cache_key(
     return job_key(abs_path, settings_tree, {"options": options or {}})
 
 
-class PreviewCache:
-    """An LRU of preview results under a total byte cap."""
+class PreviewCache(RecentItems[dict[str, Any]]):
+    """Preview results, least recently used out under a total byte cap (their JSON size)."""
 
     def __init__(self, cap_bytes: int = CACHE_CAP_BYTES) -> None:
-        self.cap_bytes = cap_bytes
-        self._items: OrderedDict[str, tuple[dict[str, Any], int]] = OrderedDict()
-        self._bytes = 0
-        self._lock = threading.Lock()
-
-    def get(self, key: str) -> dict[str, Any] | None:
-        with self._lock:
-            item = self._items.get(key)
-            if item is None:
-                return None
-            self._items.move_to_end(key)
-            return item[0]
+        super().__init__(cap_bytes, lambda value: len(json.dumps(value, separators=(",", ":"))))
 
     def put(self, key: str, value: dict[str, Any]) -> None:
-        size = len(json.dumps(value, separators=(",", ":")))
-        with self._lock:
-            if key in self._items:
-                self._bytes -= self._items.pop(key)[1]
-            if size > self.cap_bytes:
-                return
-            self._items[key] = (value, size)
-            self._bytes += size
-            while self._bytes > self.cap_bytes:
-                _, (_, dropped) = self._items.popitem(last=False)
-                self._bytes -= dropped
+        """Keep ``value`` under ``key`` (nothing if it is bigger than the cap)."""
+        self.keep(key, value)
 
     @property
     def size_bytes(self) -> int:
-        return self._bytes
-
-    def __len__(self) -> int:
-        return len(self._items)
+        return self.used
 
 
 @dataclass

@@ -130,5 +130,10 @@ class RecentItems(Generic[T]):
             self._items.move_to_end(key)
             return entry[0]
 
+    @property
+    def used(self) -> int:
+        """The items' sizes summed."""
+        return self._used
+
     def __len__(self) -> int:
         return len(self._items)
