@@ -15,8 +15,8 @@ preview, so the two take turns on the machine), is one SLIC pass
 (:func:`core.image.segment.superpixels` on the resampled picture, in one SLIC
 call on one core: the plan's own SLIC runs in bands on every core) in this
 process, at the worker's priority (``nice`` 10) so that both share the machine
-alike.  Medians of ``--repeat`` runs; each run is a new image for the worker
-(the preview cache is the plugin's, not the worker's, so nothing is cached).
+alike.  Medians of ``--repeat`` runs; each run is a new image file for the
+worker, so its first preview starts from nothing kept.
 
 After each preview the bench does what the tab does next, in the same warm worker: it
 slices the same job (``WorkerJob("slice", …)``) and previews the picture with the other

@@ -20,11 +20,21 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .core.config import parse_color, settings_from_dict, settings_to_dict
 from .core.errors import ConfigError
-from .recent_jobs import GCODE_MAX_CHARS, RecentItems, RecentSlice, picture_key, slice_key
+from .recent_jobs import (
+    GCODE_MAX_CHARS,
+    PLANS_MAX_BYTES,
+    RecentItems,
+    RecentSlice,
+    picture_key,
+    slice_key,
+)
+
+if TYPE_CHECKING:
+    from .core.intent_compare import KnownPlans
 
 __all__ = ["JOBS"]
 
@@ -44,7 +54,7 @@ def _settings(request: dict[str, Any]) -> Any:
 #: What this child's last previews made (:mod:`.recent_jobs`): their G-code, for a slice of
 #: the same job, and the last picture prepared with its plans, for its next preview.
 RECENT_GCODE: RecentItems[RecentSlice] = RecentItems(GCODE_MAX_CHARS, lambda item: len(item.text))
-RECENT_PLANS: RecentItems[Any] = RecentItems(1)
+RECENT_PLANS: RecentItems[KnownPlans] = RecentItems(PLANS_MAX_BYTES, lambda item: item.nbytes)
 
 
 def slice_job(request: dict[str, Any], progress: Any) -> dict[str, Any]:
@@ -112,24 +122,33 @@ def preview_job(request: dict[str, Any], progress: Any) -> dict[str, Any]:
             part = {"predicted": pp.predicted_payload(value)}
         progress.part(name, part)
 
-    image, tree = request["image"], request["settings"]
+    image, tree, settings = request["image"], request["settings"], _settings(request)
+    # Keyed before the preview: a file replaced while it runs must not get its G-code.
     picture = picture_key(image) if isinstance(image, str) else None
+    gcode_key = slice_key(image, tree, request.get("source_name")) if picture else None
+    known = RECENT_PLANS.get(picture)
+    if known is not None and not known.usable_for(settings):
+        known = None
+    # Nothing else kept stays beside what this preview makes: on a Raspberry Pi the
+    # worker should never hold two pictures.
+    RECENT_PLANS.clear()
     result = preview(
         image,
-        _settings(request),
+        settings,
         progress=progress,
         source_name=request.get("source_name"),
         predict=True,
         compare_intents=bool(request.get("compare_intents")),
         on_part=on_part,
-        known=RECENT_PLANS.get(picture),
+        known=known,
     )
-    RECENT_PLANS.keep(picture, result.known)
-    if picture is not None and result.gcode_text is not None:
-        RECENT_GCODE.keep(
-            slice_key(image, tree, request.get("source_name")),
-            RecentSlice(result.gcode_text, result.analysis, result.stats),
-        )
+    if picture is not None and picture_key(image) == picture:
+        if result.known is not None:
+            RECENT_PLANS.keep(picture, result.known)
+        if result.gcode_text is not None:
+            # The slice's own figures, not the preview's stage times.
+            stats = {k: v for k, v in result.stats.items() if k not in ("times_s", "plan_kept")}
+            RECENT_GCODE.keep(gcode_key, RecentSlice(result.gcode_text, result.analysis, stats))
     # seconds per stage (the pipeline's and the colour plan's own), for the log and benchmarks
     kept = bool(result.stats.get("plan_kept"))
     plan_times = {} if kept else result.plan.stats.get("times_s", {})

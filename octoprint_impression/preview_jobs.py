@@ -2,7 +2,7 @@
 
 A preview is the whole pipeline up to the toolpath (no G-code file); it runs
 in a child process like slicing (:mod:`.worker`), never on the request thread.
-Results are cached by the file's identity (path, size, mtime) and the job's
+Results are cached by the file's identity (path, inode, size, times) and the job's
 complete settings, least recently used first out, under a byte cap.
 
 A preview is progressive: the worker hands over each part of the result as

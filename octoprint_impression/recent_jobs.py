@@ -37,10 +37,18 @@ T = TypeVar("T")
 #: Characters of G-code text kept at most (ASCII: bytes).  The default painting's G-code
 #: is about 5 MB, a 200 × 200 mm painting's about 8.
 GCODE_MAX_CHARS = 24 * 1024 * 1024
+#: Bytes of a prepared picture and its plans kept at most: the default painting's is 12 MB
+#: and 1.6 MB a plan (a 3:2 picture; a square one half as much again); a picture over it
+#: (a large painting) is not kept.
+PLANS_MAX_BYTES = 40 * 1024 * 1024
 
 
 def job_key(abs_path: str, settings_tree: dict[str, Any], extra: dict[str, Any]) -> str:
-    """A job's key: the file's identity (path, size, mtime), the complete settings, ``extra``.
+    """A job's key: the file's identity, the complete settings, ``extra``.
+
+    The identity is the path, the inode, the size and both the modification and the status
+    change times: a file replaced by one of the same size with its modification time kept
+    (``cp -p``, a restore) still gets a new status change time, which no program can set.
 
     Raises
     ------
@@ -50,8 +58,10 @@ def job_key(abs_path: str, settings_tree: dict[str, Any], extra: dict[str, Any])
     st = os.stat(abs_path)
     ident = {
         "path": os.path.realpath(abs_path),
+        "inode": st.st_ino,
         "size": st.st_size,
         "mtime_ns": st.st_mtime_ns,
+        "ctime_ns": st.st_ctime_ns,
         "settings": settings_tree,
         **extra,
     }
@@ -103,7 +113,11 @@ class RecentItems(Generic[T]):
         self._lock = threading.Lock()
 
     def keep(self, key: str | None, item: T) -> None:
-        """Keep ``item`` under ``key`` (nothing for a None key or an item over the budget)."""
+        """Keep ``item`` under ``key``, in place of what was kept under it.
+
+        Nothing is kept for a None key, nor an item over the budget (what ``key`` held is
+        dropped all the same: it is out of date).
+        """
         if key is None:
             return
         size = self._size(item)
@@ -129,6 +143,12 @@ class RecentItems(Generic[T]):
                 return None
             self._items.move_to_end(key)
             return entry[0]
+
+    def clear(self) -> None:
+        """Drop every item."""
+        with self._lock:
+            self._items.clear()
+            self._used = 0
 
     @property
     def used(self) -> int:

@@ -18,8 +18,10 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+from scipy import sparse
 
 from .colorplan.model import ColorPlan
 from .colorplan.planner import PreparedPicture, make_color_plan
@@ -68,7 +70,7 @@ class IntentPlan:
 MAX_KNOWN_PLANS = 6
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class KnownPlans:
     """A prepared picture and colour plans made from it, for the next preview of the file.
 
@@ -81,6 +83,20 @@ class KnownPlans:
     prepared_for: str
     prepared: PreparedPicture
     plans: Mapping[str, ColorPlan] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        # Kept for later previews and slices: an in-place write anywhere downstream would
+        # change them all, so it fails where it happens instead.
+        for array in self._arrays():
+            array.setflags(write=False)
+
+    def _arrays(self) -> list[np.ndarray]:
+        return _arrays_of(self.prepared) + [a for p in self.plans.values() for a in _arrays_of(p)]
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the arrays held (the picture's and the plans')."""
+        return sum(a.nbytes for a in {id(a): a for a in self._arrays()}.values())
 
     def usable_for(self, settings: Settings) -> bool:
         """Whether a job with ``settings`` prepares the picture as this one was prepared."""
@@ -99,6 +115,17 @@ class KnownPlans:
             kept[key] = plan
         newest = dict(list(kept.items())[-MAX_KNOWN_PLANS:])
         return dataclasses.replace(self, plans=newest)
+
+
+def _arrays_of(obj: Any, depth: int = 3) -> list[np.ndarray]:
+    """The numpy arrays ``obj`` holds in its attributes (sparse matrices' parts too)."""
+    if isinstance(obj, np.ndarray):
+        return [obj]
+    if sparse.issparse(obj):
+        return [getattr(obj, name) for name in ("data", "indices", "indptr") if hasattr(obj, name)]
+    if depth == 0 or not hasattr(obj, "__dict__"):
+        return []
+    return [a for value in vars(obj).values() for a in _arrays_of(value, depth - 1)]
 
 
 def _with_intent(settings: Settings, intent: str) -> Settings:

@@ -21,11 +21,7 @@ from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
 from .colorplan.model import ColorPlan
-from .colorplan.planner import (
-    load_for_settings,
-    make_color_plan,
-    prepare_picture,
-)
+from .colorplan.planner import load_for_settings, make_color_plan, prepare_picture
 from .colorplan.reads import prepare_key
 from .config import Settings
 from .filament_fit import filament_fit
@@ -208,8 +204,8 @@ def _preview_plan(
     known: KnownPlans | None,
     progress: Progress,
     times: dict[str, float],
-) -> tuple[KnownPlans, ColorPlan]:
-    """The preview's prepared picture (in ``KnownPlans``) and colour plan: kept, or made now."""
+) -> tuple[KnownPlans, ColorPlan, bool]:
+    """The preview's prepared picture (in ``KnownPlans``), its colour plan, whether it was kept."""
     lo, hi = STAGES["plan"]
     if known is None or not known.usable_for(settings):
         prepared = prepare_picture(image, settings, progress.sub(lo, hi), times)
@@ -217,11 +213,11 @@ def _preview_plan(
     plan = known.plan_for(settings)
     if plan is not None:
         times["load_plan"] = 0.0
-        return known, plan
+        return known, plan, True
     plan, times["load_plan"] = _timed(
         lambda: make_color_plan(known.prepared, settings, progress.sub(lo, hi))
     )
-    return known, plan
+    return known, plan, False
 
 
 def preview(
@@ -242,11 +238,11 @@ def preview(
     With ``predict``, the G-code text is kept in memory instead and read back
     by the print simulator (:func:`.simulate.evaluate.evaluate`): the
     predicted print and its ΔE00 against the source land in
-    ``PreviewResult.predicted``, the text in ``PreviewResult.gcode_text``.  With ``compare_intents``, the other
-    rendering intent's colour plan (only the plan: no toolpath, no G-code) is
-    made from the same prepared picture (one SLIC pass for both) and both
-    plans with their figures land in ``PreviewResult.intents``, the chosen
-    intent first.
+    ``PreviewResult.predicted``, the text in ``PreviewResult.gcode_text``.
+    With ``compare_intents``, the other rendering intent's colour plan (only
+    the plan: no toolpath, no G-code) is made from the same prepared picture
+    (one SLIC pass for both) and both plans with their figures land in
+    ``PreviewResult.intents``, the chosen intent first.
 
     ``on_part(name, value)`` is called as soon as each part exists, so a
     progressive preview can show it: ``"plan"`` (the ColorPlan),
@@ -272,7 +268,7 @@ def preview(
     image = load_for_settings(image, settings)
     check_settings(settings)  # a typo in a template fails now, not after the plan
     times: dict[str, float] = {}
-    kept, plan = _preview_plan(image, settings, known, job, times)
+    kept, plan, plan_kept = _preview_plan(image, settings, known, job, times)
     plan_input = kept.prepared
     emit("plan", plan)
     # The warning that the filaments cannot make the picture needs only the plan (and the
@@ -305,7 +301,7 @@ def preview(
         progress.report(1.0)
         emit("predicted", predicted)
     summary = _summary(plan, toolpath, gcode, times)
-    summary["plan_kept"] = kept.plan_for(settings) is plan  # its stage times are older
+    summary["plan_kept"] = plan_kept  # then its own stage times are an earlier preview's
     return PreviewResult(
         plan,
         toolpath,

@@ -98,6 +98,11 @@ class _Unreadable:
             return getattr(self.values, name)
         raise AssertionError(f"read {self.group}.{name}")
 
+    def _used(self, *_args: object) -> None:
+        raise AssertionError(f"used {self.group} as a whole")
+
+    __bool__ = __eq__ = __hash__ = __iter__ = __len__ = __repr__ = _used  # type: ignore[assignment]
+
 
 def _reading_only(settings, reads: dict) -> object:
     """``settings`` with every group or field outside ``reads`` (None: a whole group) unreadable."""
@@ -110,12 +115,18 @@ def _reading_only(settings, reads: dict) -> object:
     return dataclasses.replace(settings, **groups)
 
 
-def test_the_picture_and_the_plans_read_only_the_settings_they_are_kept_by(photo: str) -> None:
+@pytest.mark.parametrize("palette_mode", ["auto", "nearest", "distinct"])
+@pytest.mark.parametrize("dither", [False, True])
+def test_the_picture_and_the_plans_read_only_the_settings_they_are_kept_by(
+    photo: str, palette_mode: str, dither: bool
+) -> None:
     # The worker keeps a prepared picture for previews whose settings agree on what
     # PREPARE_READS lists, and a picture's plans for those that differ only in the groups no
     # plan reads: were a stage to read more, reusing them would be wrong.
     for intent in ("perceptual", "colorimetric"):
         settings = _settings(intent)
+        image = dataclasses.replace(settings.image, palette_mode=palette_mode, dither=dither)
+        settings = dataclasses.replace(settings, image=image)
         prepare_picture(photo, _reading_only(settings, PREPARE_READS))
         unread = {group: _Unreadable(group) for group in PLAN_FREE_GROUPS}
         without = dataclasses.replace(settings, **unread)
