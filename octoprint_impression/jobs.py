@@ -310,12 +310,20 @@ def _rectified_png(rgb: Any) -> str:
 
 
 def suggest_job(request: dict[str, Any], progress: Any) -> dict[str, Any]:
-    """The best sets of the settings' spools for an image (:mod:`.core.suggest`)."""
+    """The best sets of the settings' spools for an image (:mod:`.core.suggest`).
+
+    After a preview of the file, from the picture it prepared (``RECENT_PLANS``).
+    """
     from .core.suggest import suggest_spools, suggestion_to_dict
 
     settings = _settings(request)
+    image = request["image"]
+    # The picture a preview of the file prepared alike, when there is one: no second SLIC.
+    known = RECENT_PLANS.get(picture_key(image)) if isinstance(image, str) else None
+    if known is not None and known.usable_for(settings):
+        image = known.prepared
     result = suggest_spools(
-        request["image"],
+        image,
         settings.spools,
         settings,
         inlets=int(request.get("inlets") or len(settings.palette.inlets)),

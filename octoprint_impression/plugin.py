@@ -55,8 +55,8 @@ class ImpressionPlugin(
 ):
     def initialize(self) -> None:
         # One warm worker process for the interactive jobs (previews, swatches,
-        # calibration) and for a slice that finds it free: OctoPrint's own process never
-        # loads the numeric stack.
+        # calibration) and for a slice or a spool suggestion that finds it free:
+        # OctoPrint's own process never loads the numeric stack.
         self.warm_worker = WarmWorker(self._release_after_s())
         self.slicer = ImpressionSlicer(self.stored_settings, self._logger, warm=self.warm_worker)
         self.previews = PreviewManager(
@@ -66,7 +66,7 @@ class ImpressionPlugin(
         self.api = ImpressionApi(self)
         self.delivery = DeliveryGuard(self)  # every mix reaches the printer
         self.calibration = CalibrationApi(self)
-        self.suggestions = SuggestionManager(self._logger)
+        self.suggestions = SuggestionManager(self._logger, warm=self.warm_worker)
         self.cancel_restore = CancelRestore(self)  # a cancelled painting's mix is put back
 
     # ------------------------------------------------------------------ services for the modules

@@ -239,6 +239,7 @@ def test_a_session_request_without_the_csrf_token_is_refused(
 # --------------------------------------------------------------------------- slicing overrides
 
 _slice_counter = iter(range(10**6))
+_SLICE_ARGUMENTS = {"path", "slicer", "key", "folder", "gcode"}
 
 
 @pytest.fixture(scope="module")
@@ -257,7 +258,9 @@ def fuzz_image(octoprint_server: OctoPrintServer, tmp_path_factory: pytest.TempP
 )
 @given(
     overrides=st.dictionaries(
-        st.sampled_from(["profile." + ".".join(p) for p in LEAVES]) | st.text(max_size=10),
+        st.sampled_from(["profile." + ".".join(p) for p in LEAVES])
+        # (not the names of the harness's own slice() arguments: those are the test's)
+        | st.text(max_size=10).filter(lambda k: k not in _SLICE_ARGUMENTS),
         scalars,
         min_size=1,
         max_size=3,

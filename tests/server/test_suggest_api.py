@@ -7,6 +7,8 @@ settings write the Impression tab makes.
 
 from __future__ import annotations
 
+import os
+import time
 from pathlib import Path
 from typing import Any
 
@@ -122,3 +124,41 @@ def test_spools_are_stored_ranked_and_a_set_loads_into_the_palette(
     assert r.status_code == 404
     r = server.api("POST", API, key=server.user_key, json={**body, "inlets": 7})
     assert r.status_code == 400
+
+
+def test_a_suggestion_after_a_preview_starts_from_the_picture_it_prepared(
+    octoprint_server: OctoPrintServer, tmp_path: Path
+) -> None:
+    server = octoprint_server
+    r = server.api("POST", "/api/settings", json={"plugins": {"impression": {"spools": SPOOLS}}})
+    assert r.status_code == 200, r.text
+    server.upload(_planted_png(tmp_path / "again.png"), name="suggest/again.png")
+    preview = {"command": "preview", "path": "suggest/again.png", "overrides": {}}
+    r = server.api("POST", API, key=server.user_key, json=preview)
+    assert r.status_code == 202, r.text
+    assert server.wait_for(
+        lambda: (
+            server.api("GET", API, key=server.user_key, params={"job": r.json()["job"]}).json()[
+                "status"
+            ]
+            == "done"
+        ),
+        timeout=120,
+    )
+
+    def suggest() -> dict[str, Any]:
+        body = {"command": "suggest", "path": "suggest/again.png", "inlets": 3, "top": 3}
+        started = server.api("POST", API, key=server.user_key, json=body)
+        assert started.status_code == 202, started.text
+        done = _wait(server, started.json()["job"])
+        assert done["status"] == "done", done
+        return done["result"]
+
+    after_preview = suggest()
+    assert "superpixels" not in after_preview["stats"]["times_s"]  # no second SLIC pass
+    upload = server.basedir / "uploads" / "suggest" / "again.png"
+    os.utime(upload, ns=(time.time_ns(), time.time_ns()))
+    afresh = suggest()
+    assert "superpixels" in afresh["stats"]["times_s"]
+    assert after_preview["sets"] == afresh["sets"]
+    assert set(afresh["sets"][0]["spools"]) == set(PLANTED)
