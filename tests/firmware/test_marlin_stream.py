@@ -23,15 +23,13 @@ from firmware_jobs import (
     write_job,
 )
 
-from harness.marlin import E_STEPS_PER_MM, FIRMWARE_COMPLAINTS, Marlin
-
-#: The writer's per-inlet figure and the steppers agree within this (the issue's 1 %) ...
-REL_TOLERANCE = 0.01
-#: ... or within 5 steps, 0.01 mm (an inlet a job hardly uses: Marlin's mixer hands each
-#: move's steps to the steppers by an accumulator, so a small share can come out 2-3 steps
-#: off over a job, 0.0047 mm of 0.37 mm in one run; a mix that did not arrive is off by
-#: millimetres).
-ABS_TOLERANCE_MM = 5 / E_STEPS_PER_MM
+from harness.marlin import (
+    E_STEPS_PER_MM,
+    FIRMWARE_COMPLAINTS,
+    STEPPER_ABS_TOLERANCE_MM,
+    STEPPER_REL_TOLERANCE,
+    Marlin,
+)
 
 CASES = [
     (image, strategy, dialect)
@@ -90,7 +88,9 @@ def assert_steppers_match(moved: list[float], job: Job) -> None:
     expected = expected_steppers(job)
     assert len(moved) >= len(expected), f"Marlin reports {len(moved)} mixing steppers"
     for i, (got, want) in enumerate(zip(moved, expected)):
-        assert got == pytest.approx(want, rel=REL_TOLERANCE, abs=ABS_TOLERANCE_MM), (
+        assert got == pytest.approx(
+            want, rel=STEPPER_REL_TOLERANCE, abs=STEPPER_ABS_TOLERANCE_MM
+        ), (
             f"{job.name}: stepper E{i} moved {got:.4f} mm, the writer says inlet {i} uses "
             f"{want:.4f} mm less the pending retraction (all: moved {moved}, expected "
             f"{expected}, writer {job.inlet_mm})"

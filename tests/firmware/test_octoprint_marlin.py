@@ -32,6 +32,8 @@ from harness.marlin import (
     NOZZLE_TEMP_C,
     SIM_HOTEND_PID,
     SMALL_BED,
+    STEPPER_ABS_TOLERANCE_MM,
+    STEPPER_REL_TOLERANCE,
     PtyBridge,
 )
 from harness.server_helpers import slicing_outcome
@@ -216,7 +218,9 @@ def assert_steppers_match_analysis(
     last = ratios_of_last_extrusion(lines)
     expected = [used - pending * r for used, r in zip(inlets, last)]
     for i, (got, want) in enumerate(zip(moved, expected)):
-        assert got == pytest.approx(want, rel=0.01, abs=2 / E_STEPS_PER_MM), (
+        assert got == pytest.approx(
+            want, rel=STEPPER_REL_TOLERANCE, abs=STEPPER_ABS_TOLERANCE_MM
+        ), (
             f"{name}: stepper E{i} moved {got:.4f} mm, the analysis says {want:.4f} mm "
             f"less the pending retraction (moved {moved}, expected {expected}, "
             f"analysis {inlets})"

@@ -45,6 +45,8 @@ __all__ = [
     "NOZZLE_TEMP_C",
     "SIM_HOTEND_PID",
     "SMALL_BED",
+    "STEPPER_ABS_TOLERANCE_MM",
+    "STEPPER_REL_TOLERANCE",
     "Marlin",
     "SIM_SPEED",
     "MarlinUnavailable",
@@ -58,6 +60,15 @@ __all__ = [
 SIM_SPEED = 3.0
 #: Marlin's default steps per mm of each mixing stepper (``DEFAULT_AXIS_STEPS_PER_UNIT``).
 E_STEPS_PER_MM = 500.0
+#: What a mixing stepper moved and the G-code's figure for its inlet agree within this
+#: (1 %) ...
+STEPPER_REL_TOLERANCE = 0.01
+#: ... or within 5 steps, 0.01 mm, for an inlet a job hardly uses.  Marlin's mixer hands
+#: each E step to one stepper by accumulators that carry over from move to move and job to
+#: job; each change of mix can leave up to a step of a share on another stepper, so a small
+#: share comes out 2-4 steps off over a job whose start depends on what the firmware printed
+#: before (0.0067 mm of 0.37 mm in one run).  A mix that did not arrive is off by millimetres.
+STEPPER_ABS_TOLERANCE_MM = 5 / E_STEPS_PER_MM
 #: Answers of a printer that did not do what a line asked.
 FIRMWARE_COMPLAINTS = re.compile(
     r"Error:|Unknown command|Invalid extruder|cold extrusion prevented|kill\(\) called"
