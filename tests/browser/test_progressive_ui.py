@@ -165,5 +165,12 @@ def test_previewing_another_image_cancels_the_running_preview(
         timeout=TIMEOUT_MS,
     )
     assert page.locator("#impression_image_select").input_value() == uploaded_image
-    status = octoprint_server.api("GET", "/api/plugin/impression", params={"job": job}).json()
-    assert status["status"] == "cancelled", status["status"]
+
+    # The tab asks for the cancel; the worker may take a moment to stop.
+    def ended() -> dict[str, Any] | None:
+        r = octoprint_server.api("GET", "/api/plugin/impression", params={"job": job})
+        body = r.json()
+        return body if body["status"] != "running" else None
+
+    status = octoprint_server.wait_for(ended, timeout=30)
+    assert status and status["status"] == "cancelled", status

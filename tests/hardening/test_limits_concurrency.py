@@ -10,7 +10,6 @@ from __future__ import annotations
 import glob
 import os
 import signal
-import tempfile
 import threading
 import time
 from pathlib import Path
@@ -183,10 +182,11 @@ def test_cancel_one_of_two_slices(octoprint_server: OctoPrintServer, tmp_path: P
 @pytest.mark.parametrize("how", ["terminate", "kill"])
 def test_octoprint_stopped_while_slicing_leaves_nothing_behind(tmp_path: Path, how: str) -> None:
     """A second, separate server: stopped (SIGTERM) or killed mid-slice, then started again."""
-    server = OctoPrintServer(tmp_path / "basedir")
+    # A temporary directory of its own: other tests' slices leave theirs in the shared one.
+    temp_dir = tmp_path / "tmp"
+    server = OctoPrintServer(tmp_path / "basedir", temp_dir=temp_dir)
     server.start()
-    temp_gcode = os.path.join(tempfile.gettempdir(), "*.gco")
-    gco_before = set(glob.glob(temp_gcode))
+    temp_gcode = str(temp_dir / "*.gco")
     try:
         big = photograph(tmp_path / "big.png", size=(1200, 1200))
         server.upload(big, name="restart/big.png")
@@ -209,7 +209,7 @@ def test_octoprint_stopped_while_slicing_leaves_nothing_behind(tmp_path: Path, h
         workers = [p for p in psutil.Process(pid).children(recursive=True)
                    if "octoprint_impression.worker" in " ".join(p.cmdline())]  # fmt: skip
         assert workers, "no worker process while slicing"
-        pattern = os.path.join(tempfile.gettempdir(), f"impression-job-{pid}-*")
+        pattern = str(temp_dir / f"impression-job-{pid}-*")
         assert glob.glob(pattern)
         if how == "kill":
             os.kill(pid, signal.SIGKILL)
@@ -219,7 +219,7 @@ def test_octoprint_stopped_while_slicing_leaves_nothing_behind(tmp_path: Path, h
         assert not alive, alive
         assert server.wait_for(lambda: not glob.glob(pattern), timeout=10), glob.glob(pattern)
         if how == "terminate":  # (OctoPrint's own empty temporary target; a kill leaves it)
-            assert set(glob.glob(temp_gcode)) <= gco_before, "a temporary G-code file is left"
+            assert not glob.glob(temp_gcode), "a temporary G-code file is left"
         uploads = server.basedir / "uploads" / "restart"
         assert sorted(p.name for p in uploads.iterdir() if not p.name.startswith(".")) == [
             "big.png"

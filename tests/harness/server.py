@@ -106,8 +106,12 @@ class OctoPrintServer:
     Passwords are in :attr:`passwords` (user name -> password) for browser logins.
     """
 
-    def __init__(self, basedir: Path, port: int | None = None) -> None:
+    def __init__(
+        self, basedir: Path, port: int | None = None, temp_dir: Path | None = None
+    ) -> None:
         self.basedir = Path(basedir)
+        #: The server's (and its workers') ``TMPDIR``, when a test watches what is left there.
+        self.temp_dir = temp_dir
         self.port = port or free_port()
         self.host = "127.0.0.1"
         self.base_url = f"http://{self.host}:{self.port}"
@@ -163,6 +167,9 @@ class OctoPrintServer:
         if hasattr(os, "geteuid") and os.geteuid() == 0:
             cmd.append("--iknowwhatimdoing")
         env = dict(os.environ, PYTHONUNBUFFERED="1")
+        if self.temp_dir is not None:
+            self.temp_dir.mkdir(parents=True, exist_ok=True)
+            env["TMPDIR"] = str(self.temp_dir)
         self._console = open(self.console_log_path, "wb")  # closed in stop()
         self._process = subprocess.Popen(
             cmd,

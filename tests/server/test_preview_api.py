@@ -190,8 +190,9 @@ def test_a_newer_preview_of_a_file_replaces_the_waiting_one(
     assert server.wait_for(lambda: state(running)["progress"] > 0, timeout=60)
     waiting = start(160)
     newest = start(11)
-    assert _wait_job(server, waiting, timeout=30)["status"] == "cancelled"
+    # At once: the running preview takes seconds, and one that ended first would be "done".
     _post(server, {"command": "cancel_preview", "job": running})
+    assert _wait_job(server, waiting, timeout=30)["status"] == "cancelled"
     assert _wait_job(server, running, timeout=30)["status"] == "cancelled"
     assert _wait_job(server, newest)["status"] == "done"
 
