@@ -283,9 +283,9 @@ class ImageParams:
 class PlacementParams:
     """Size and position of the painting on the bed.
 
-    Give ``width_mm`` or ``height_mm`` (the aspect ratio is kept); with neither,
-    the painting is fitted to the bed inside ``fit_margin_mm``.  ``center_x_mm``
-    / ``center_y_mm`` of ``None`` centre it on the bed.
+    Give ``width_mm`` or ``height_mm`` (the aspect ratio is kept); with neither, it
+    fills the bed inside ``fit_margin_mm`` (at front and back at least 6 mm with a prime
+    line).  ``center_x_mm`` / ``center_y_mm`` of ``None`` centre it on the bed.
     """
 
     width_mm: Optional[float] = field(default=None, metadata=_rng(1, 2000))

@@ -261,11 +261,14 @@ def test_progress_rises_to_one_and_cancel_stops(photo):
 def test_grid_follows_size_line_width_and_bed(photo):
     p = make_color_plan(photo, _settings(placement={"height_mm": 10}, print={"line_width_mm": 0.5}))
     assert p.cell_pitch_mm == 0.25 and p.grid == (40, 40)
+    small_bed = {"machine": {"bed_width_mm": 60, "bed_depth_mm": 40}}
     fit = make_color_plan(
-        photo,
-        _settings(machine={"bed_width_mm": 60, "bed_depth_mm": 40}, placement={"fit_margin_mm": 5}),
+        photo, _settings(**small_bed, placement={"fit_margin_mm": 5}, print={"prime_line": False})
     )
     assert fit.height_mm <= 30 + 1e-9 and fit.height_mm > 29.5 and fit.grid[0] == 150
+    # With the prime line, its 6 mm strip along the front edge is kept clear as well.
+    fit = make_color_plan(photo, _settings(**small_bed, placement={"fit_margin_mm": 5}))
+    assert fit.height_mm <= 28 + 1e-9 and fit.height_mm > 27.5
     with pytest.raises(PlacementError, match="does not fit"):
         make_color_plan(photo, _settings(placement={"width_mm": 300}))
     with pytest.raises(PlacementError, match="smaller than two lines"):

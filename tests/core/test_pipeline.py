@@ -229,6 +229,25 @@ def test_cancel_while_writing_leaves_no_file(tmp_path):
     assert os.listdir(tmp_path) == []
 
 
+@pytest.mark.parametrize(
+    ("groups", "says"),
+    [
+        ({"placement": {"width_mm": 60, "center_y_mm": 30}}, "clear of the front edge"),
+        ({"placement": {"width_mm": 60, "center_x_mm": 180}}, "does not fit the 200 x 200"),
+        ({"machine": {"max_height_mm": 1.0}, "print": {"layers": 6}}, "above machine.max_height"),
+    ],
+)
+def test_a_painting_that_cannot_be_printed_is_refused_before_it_is_planned(tmp_path, groups, says):
+    """What the writer would refuse is refused when the grid is sized, not after the plan
+    and toolpaths: at most the image's loading is reported done."""
+    seen: list[float] = []
+    with pytest.raises(PlacementError, match=says):
+        convert(_photo("astronaut", 64), _settings("contour", **groups), tmp_path / "out.gcode",
+                progress=Progress(seen.append))  # fmt: skip
+    assert max(seen, default=0.0) <= 0.1, seen
+    assert os.listdir(tmp_path) == []
+
+
 def test_a_failure_leaves_an_existing_file_untouched(tmp_path):
     out = tmp_path / "old.gcode"
     out.write_text("; an older job\n")

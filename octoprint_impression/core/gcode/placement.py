@@ -3,7 +3,9 @@
 The painting is centred on the bed (or at ``placement.center_x_mm`` /
 ``center_y_mm``), mirrored in X when ``placement.mirror``.  A painting (or the
 prime line's strip along the front edge) that does not fit the bed, or a Z above
-``machine.max_height_mm``, is a :class:`PlacementError`.
+``machine.max_height_mm``, is a :class:`PlacementError`.  The print grid is checked
+with :func:`fit_on_bed` as soon as it is sized, so a painting that cannot be printed
+is refused before its colours are planned; the writer checks its toolpath again.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from dataclasses import dataclass
 
 from ..config import Settings
 from ..errors import PlacementError
-from ..toolpath.model import Toolpath
+from ..toolpath.model import Toolpath, layer_heights_mm
 
 __all__ = [
     "PRIME_KEEP_OUT_MM",
@@ -21,6 +23,7 @@ __all__ = [
     "PRIME_X_MM",
     "PRIME_Y_MM",
     "Placement",
+    "fit_on_bed",
     "place",
 ]
 
@@ -54,8 +57,35 @@ def place(toolpath: Toolpath, settings: Settings) -> Placement:
     toolpath
         Its size (``width_mm``, ``height_mm``) and layer heights are read.
     settings
-        ``placement``, ``machine`` (bed, ``max_height_mm``), ``print.prime_line``
-        and ``retraction.z_hop_mm``.
+        As :func:`fit_on_bed`.
+
+    Returns
+    -------
+    Placement
+
+    Raises
+    ------
+    PlacementError
+        As :func:`fit_on_bed`.
+    """
+    top_z = max((layer.z_mm for layer in toolpath.layers), default=0.0)
+    return fit_on_bed(toolpath.width_mm, toolpath.height_mm, settings, top_z_mm=top_z)
+
+
+def fit_on_bed(
+    width_mm: float, height_mm: float, settings: Settings, top_z_mm: float | None = None
+) -> Placement:
+    """Bed offset and mirror of a painting of this size; refuse what does not fit.
+
+    Parameters
+    ----------
+    width_mm, height_mm
+        The painting's size.
+    settings
+        ``placement``, ``machine`` (bed, ``max_height_mm``), ``print`` (``prime_line``,
+        and the layers when ``top_z_mm`` is not given) and ``retraction.z_hop_mm``.
+    top_z_mm
+        The top of the last layer; by default that of the layers the settings make.
 
     Returns
     -------
@@ -69,7 +99,7 @@ def place(toolpath: Toolpath, settings: Settings) -> Placement:
         ``machine.max_height_mm``.
     """
     m, pl = settings.machine, settings.placement
-    w, h = toolpath.width_mm, toolpath.height_mm
+    w, h = width_mm, height_mm
     cx = m.bed_width_mm / 2.0 if pl.center_x_mm is None else pl.center_x_mm
     cy = m.bed_depth_mm / 2.0 if pl.center_y_mm is None else pl.center_y_mm
     x0, x1, y0, y1 = cx - w / 2.0, cx + w / 2.0, cy - h / 2.0, cy + h / 2.0
@@ -89,7 +119,9 @@ def place(toolpath: Toolpath, settings: Settings) -> Placement:
         )
     if settings.print.prime_line and m.bed_width_mm - 2 * PRIME_X_MM <= 0:
         raise PlacementError("the bed is too narrow for the prime line; switch it off")
-    top = max((layer.z_mm for layer in toolpath.layers), default=0.0) + settings.retraction.z_hop_mm
+    if top_z_mm is None:
+        top_z_mm = max((z for z, _ in layer_heights_mm(settings.print)), default=0.0)
+    top = top_z_mm + settings.retraction.z_hop_mm
     if top > m.max_height_mm + tol:
         raise PlacementError(
             f"the print reaches Z{top:.2f} mm, above machine.max_height_mm ({m.max_height_mm:g} mm)"

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..config import Settings
 from ..errors import PlacementError
+from ..gcode.placement import PRIME_KEEP_OUT_MM, fit_on_bed
 from .io import PAINT_ALPHA, LoadedImage
 
 __all__ = ["MAX_GRID_CELLS", "GridSpec", "grid_spec", "resample"]
@@ -43,12 +44,14 @@ def grid_spec(source_size: tuple[int, int], settings: Settings) -> GridSpec:
     """Size the grid from the placement settings, keeping the image's aspect.
 
     ``placement.width_mm`` or ``height_mm`` sets the size; with neither, the
-    painting is as large as fits the bed inside ``placement.fit_margin_mm``.
+    painting is as large as fits the bed inside ``placement.fit_margin_mm`` (and,
+    with a prime line, clear of its strip along the front edge).
 
     Raises
     ------
     PlacementError
-        If the painting is larger than the bed, smaller than 2×2 cells, or has
+        If the painting does not fit the bed where it is placed
+        (:func:`~..gcode.placement.fit_on_bed`), is smaller than 2×2 cells, or has
         more than :data:`MAX_GRID_CELLS` cells.
     """
     w_px, h_px = source_size
@@ -61,8 +64,11 @@ def grid_spec(source_size: tuple[int, int], settings: Settings) -> GridSpec:
         height_mm = place.height_mm
         width_mm = height_mm * w_px / h_px
     else:
+        # Centred on the bed: the prime line's strip takes the front margin, and the
+        # back one to match.
+        front_mm = max(place.fit_margin_mm, PRIME_KEEP_OUT_MM if settings.print.prime_line else 0)
         avail_w = machine.bed_width_mm - 2 * place.fit_margin_mm
-        avail_d = machine.bed_depth_mm - 2 * place.fit_margin_mm
+        avail_d = machine.bed_depth_mm - 2 * front_mm
         if avail_w <= 0 or avail_d <= 0:
             raise PlacementError(
                 f"placement.fit_margin_mm ({place.fit_margin_mm} mm) leaves no room on the "
@@ -86,11 +92,9 @@ def grid_spec(source_size: tuple[int, int], settings: Settings) -> GridSpec:
             f"{settings.print.line_width_mm} mm lines needs {rows}×{cols} cells, more than "
             f"{MAX_GRID_CELLS:,}; choose a smaller size or a wider line"
         )
-    if spec.width_mm > machine.bed_width_mm + 1e-6 or spec.height_mm > machine.bed_depth_mm + 1e-6:
-        raise PlacementError(
-            f"a {spec.width_mm:.1f}×{spec.height_mm:.1f} mm painting does not fit the "
-            f"{machine.bed_width_mm:g}×{machine.bed_depth_mm:g} mm bed"
-        )
+    # Where it lands, checked now: a painting the writer would refuse is refused before
+    # its colours are planned (a minute on a Raspberry Pi), not after.
+    fit_on_bed(spec.width_mm, spec.height_mm, settings)
     return spec
 
 

@@ -13,6 +13,7 @@ from typing import Any, Optional
 import numpy as np
 
 from ..colorplan.model import PlanMix
+from ..config import PrintParams
 
 __all__ = [
     "MAX_WIPE_SHARE",
@@ -21,6 +22,7 @@ __all__ = [
     "ExtrusionPath",
     "Section",
     "Toolpath",
+    "layer_heights_mm",
     "wipe_points",
 ]
 
@@ -117,6 +119,19 @@ class Section:
     mix: int  # index into Toolpath.mixes
     paths: tuple[ExtrusionPath, ...]
     switch_points: Optional[int] = None
+
+
+def layer_heights_mm(print_params: PrintParams) -> list[tuple[float, float]]:
+    """``(z_mm, height_mm)`` of each layer the print settings make, bottom first.
+
+    The first layer has its own height; ``z_mm`` is the top of the layer.
+    """
+    layers, z = [], 0.0
+    for i in range(print_params.layers):
+        h = print_params.first_layer_height_mm if i == 0 else print_params.layer_height_mm
+        z += h
+        layers.append((round(z, 6), h))
+    return layers
 
 
 @dataclass(frozen=True)

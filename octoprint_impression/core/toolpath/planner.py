@@ -35,7 +35,15 @@ from ..errors import NothingToPrint
 from ..progress import Progress
 from . import centreline
 from .contour import contour_items, seam_shifted
-from .model import MAX_WIPE_SHARE, SHORT_HOP_MM, ExtrusionPath, Layer, Section, Toolpath
+from .model import (
+    MAX_WIPE_SHARE,
+    SHORT_HOP_MM,
+    ExtrusionPath,
+    Layer,
+    Section,
+    Toolpath,
+    layer_heights_mm,
+)
 from .path_order import GridPath, order_items
 
 __all__ = ["plan_toolpath"]
@@ -254,14 +262,10 @@ def plan_toolpath(plan: ColorPlan, settings: Settings, progress: Progress = Prog
 
 def _stacked(by_parity: list[tuple[Section, ...]], settings: Settings) -> list[Layer]:
     """The layers, each with the sections of its parity, at their heights."""
-    pr = settings.print
-    layers = []
-    z = 0.0
-    for i in range(pr.layers):
-        h = pr.first_layer_height_mm if i == 0 else pr.layer_height_mm
-        z += h
-        layers.append(Layer(i, round(z, 6), h, by_parity[i % 2]))
-    return layers
+    return [
+        Layer(i, z, h, by_parity[i % 2])
+        for i, (z, h) in enumerate(layer_heights_mm(settings.print))
+    ]
 
 
 def _layers_of(parity: int, layers: int) -> int:
