@@ -9,12 +9,16 @@ from __future__ import annotations
 
 import base64
 import re
+import time
 import uuid
 from pathlib import Path
 from typing import Any
 
+import pytest
+
 from harness import screenshot
 from harness.browser import choose_image, login, open_settings, open_tab, wait_for_ui
+from harness.server_helpers import slicing_outcome
 from harness.ui_helpers import docs_screenshot, plugin_settings, save_plugin_settings
 
 SLICE_TIMEOUT_MS = 120_000
@@ -569,19 +573,37 @@ def test_slice_from_preview_tab_adds_gcode(
     assert f"{uploaded_image} from its preview" in octoprint_server.log_path.read_text()
 
 
+@pytest.mark.parametrize("answer_late", [False, True], ids=["answer_first", "events_first"])
 def test_a_gcode_name_octoprint_sanitises_still_ends_the_slice(
-    page: Any, octoprint_server: Any, uploaded_image: str
+    page: Any, octoprint_server: Any, uploaded_image: str, answer_late: bool
 ) -> None:
     # OctoPrint stores "odd?name.gcode" as "oddname.gcode": its events carry that name.
+    typed = "late?name" if answer_late else "odd?name"
+    stored = typed.replace("?", "") + ".gcode"
+    if answer_late:
+        # The slice's answer held back until the slice has ended, as on a slow network
+        # beside a slice answered from its preview: its end event reaches the tab first.
+        def hold_answer(route: Any) -> None:
+            if route.request.method != "POST":
+                route.continue_()
+                return
+            response = route.fetch()
+            outcome = slicing_outcome(octoprint_server, stored)
+            assert outcome["status"] == "done", outcome
+            time.sleep(1.0)  # the event's way through the socket
+            route.fulfill(response=response)
+
+        page.route("**/api/files/local/**", hold_answer)
     choose_image(page, uploaded_image)
     page.fill("#impression_job_width", "40")
     page.dispatch_event("#impression_job_width", "change")
-    page.fill("#impression_gcode_name", "odd?name")
+    page.fill("#impression_gcode_name", typed)
     page.click(".impression-slice-button")
     done = page.locator(".impression-slice .alert-success")
     done.wait_for(timeout=SLICE_TIMEOUT_MS)
-    assert "oddname.gcode" in done.inner_text()
-    assert octoprint_server.file_info("oddname.gcode") is not None
+    assert stored in done.inner_text()
+    assert octoprint_server.file_info(stored) is not None
+    page.unroute("**/api/files/local/**")
 
 
 def test_slice_and_print_from_preview_tab_prints_on_the_virtual_printer(

@@ -122,8 +122,14 @@
             return {name: name, folder: folder};
         };
 
+        // The ends of slices into other names that arrive while the slice request is under
+        // way: OctoPrint may store the file under a sanitised name and report its end (a
+        // slice answered from its preview takes a moment) before its answer gives that name.
+        var endedMeanwhile = null;
+
         self.slice = function (andPrint) {
             if (!self.enableSlice()) return;
+            endedMeanwhile = {};
             var target = self._gcodeTarget();
             self.sliceError(undefined);
             self.sliceMessage(undefined);
@@ -141,9 +147,14 @@
                 .done(function (body) {
                     // OctoPrint may store it under a sanitised name ("a?.gcode" as "a.gcode"),
                     // which its slicing events then carry
-                    if (body && body.path && self.slicing()) self.sliceTarget(body.path);
+                    var ended = endedMeanwhile;
+                    endedMeanwhile = null;
+                    if (!body || !body.path || !self.slicing()) return;
+                    self.sliceTarget(body.path);
+                    if (ended && ended[body.path]) ended[body.path]();
                 })
                 .fail(function (xhr) {
+                    endedMeanwhile = null;
                     self.slicing(false);
                     self.sliceError(UI.errorText(xhr));
                 });
@@ -167,8 +178,20 @@
             if (slicer !== "impression" || !self.slicing()) return;
             if (machinecodePath === self.sliceTarget()) self.sliceProgress(progress);
         };
-        self.onEventSlicingDone = function (payload) {
-            if (!isOurSlice(payload)) return;
+        // An end event's handler: applied when it is our slice's, kept for the answer while
+        // the slice request is under way.
+        var onEnd = function (handle) {
+            return function (payload) {
+                if (isOurSlice(payload)) {
+                    handle(payload);
+                } else if (endedMeanwhile && payload && payload.gcode) {
+                    endedMeanwhile[payload.gcode] = function () {
+                        handle(payload);
+                    };
+                }
+            };
+        };
+        self.onEventSlicingDone = onEnd(function (payload) {
             self.slicing(false);
             self.sliceProgress(100);
             self.sliceMessage(
@@ -176,16 +199,14 @@
                     name: payload.gcode
                 })
             );
-        };
-        self.onEventSlicingFailed = function (payload) {
-            if (!isOurSlice(payload)) return;
+        });
+        self.onEventSlicingFailed = onEnd(function (payload) {
             self.slicing(false);
             self.sliceError(payload.reason || gettext("Slicing failed."));
-        };
-        self.onEventSlicingCancelled = function (payload) {
-            if (!isOurSlice(payload)) return;
+        });
+        self.onEventSlicingCancelled = onEnd(function () {
             self.slicing(false);
             self.sliceError(gettext("Slicing was cancelled."));
-        };
+        });
     };
 })(window.ImpressionUI);
