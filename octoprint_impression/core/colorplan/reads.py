@@ -21,10 +21,11 @@ from ..config import Settings, settings_to_dict
 __all__ = ["PLAN_FREE_GROUPS", "PREPARE_READS", "plan_key", "prepare_key"]
 
 #: What :func:`~.planner.prepare_picture` reads, by settings group (None: the whole group):
-#: the grid (placement, the bed, the line width) and the superpixels.
+#: the grid (placement, the bed, the line width; the prime line's strip, which a painting
+#: fitted to the bed keeps clear) and the superpixels.
 PREPARE_READS: dict[str, tuple[str, ...] | None] = {
     "image": ("max_pixels", "superpixel_size_px", "compactness", "edge_contrast"),
-    "print": ("line_width_mm",),
+    "print": ("line_width_mm", "prime_line"),
     "placement": None,
     "machine": None,
 }

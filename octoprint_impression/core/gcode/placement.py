@@ -3,9 +3,10 @@
 The painting is centred on the bed (or at ``placement.center_x_mm`` /
 ``center_y_mm``), mirrored in X when ``placement.mirror``.  A painting (or the
 prime line's strip along the front edge) that does not fit the bed, or a Z above
-``machine.max_height_mm``, is a :class:`PlacementError`.  The print grid is checked
-with :func:`fit_on_bed` as soon as it is sized, so a painting that cannot be printed
-is refused before its colours are planned; the writer checks its toolpath again.
+``machine.max_height_mm``, is a :class:`PlacementError`.  A job's height is checked before
+anything else (:func:`check_height`) and its print grid as soon as it is sized
+(:func:`check_footprint`), so a painting that cannot be printed is refused before its
+colours are planned; the writer checks its toolpath again.
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ __all__ = [
     "PRIME_X_MM",
     "PRIME_Y_MM",
     "Placement",
-    "fit_on_bed",
+    "check_footprint",
+    "check_height",
     "place",
 ]
 
@@ -57,7 +59,7 @@ def place(toolpath: Toolpath, settings: Settings) -> Placement:
     toolpath
         Its size (``width_mm``, ``height_mm``) and layer heights are read.
     settings
-        As :func:`fit_on_bed`.
+        As :func:`check_footprint` and :func:`check_height`.
 
     Returns
     -------
@@ -66,37 +68,38 @@ def place(toolpath: Toolpath, settings: Settings) -> Placement:
     Raises
     ------
     PlacementError
-        As :func:`fit_on_bed`.
+        As :func:`check_footprint` and :func:`check_height`.
     """
-    top_z = max((layer.z_mm for layer in toolpath.layers), default=0.0)
-    return fit_on_bed(toolpath.width_mm, toolpath.height_mm, settings, top_z_mm=top_z)
+    x0, x1, y0 = check_footprint(toolpath.width_mm, toolpath.height_mm, settings)
+    top = check_height(settings, max((layer.z_mm for layer in toolpath.layers), default=0.0))
+    mirror = settings.placement.mirror
+    return Placement(
+        off_x=x1 if mirror else x0,
+        sign_x=-1.0 if mirror else 1.0,
+        off_y=y0,
+        mirror=mirror,
+        top_z=top,
+    )
 
 
-def fit_on_bed(
-    width_mm: float, height_mm: float, settings: Settings, top_z_mm: float | None = None
-) -> Placement:
-    """Bed offset and mirror of a painting of this size; refuse what does not fit.
+def check_footprint(
+    width_mm: float, height_mm: float, settings: Settings
+) -> tuple[float, float, float]:
+    """Where a painting of this size lands on the bed, ``(x0, x1, y0)``; refuse what does not fit.
 
     Parameters
     ----------
     width_mm, height_mm
         The painting's size.
     settings
-        ``placement``, ``machine`` (bed, ``max_height_mm``), ``print`` (``prime_line``,
-        and the layers when ``top_z_mm`` is not given) and ``retraction.z_hop_mm``.
-    top_z_mm
-        The top of the last layer; by default that of the layers the settings make.
-
-    Returns
-    -------
-    Placement
+        Reads ``placement``, ``machine`` (the bed) and ``print.prime_line`` only: the print
+        grid is checked with it as soon as it is sized.
 
     Raises
     ------
     PlacementError
-        The painting (with the prime line's strip) does not fit the bed, the
-        bed is too narrow for the prime line, or Z would exceed
-        ``machine.max_height_mm``.
+        The painting (with the prime line's strip) does not fit the bed, or the bed is too
+        narrow for the prime line.
     """
     m, pl = settings.machine, settings.placement
     w, h = width_mm, height_mm
@@ -119,17 +122,31 @@ def fit_on_bed(
         )
     if settings.print.prime_line and m.bed_width_mm - 2 * PRIME_X_MM <= 0:
         raise PlacementError("the bed is too narrow for the prime line; switch it off")
+    return x0, x1, y0
+
+
+def check_height(settings: Settings, top_z_mm: float | None = None) -> float:
+    """The highest Z of the print, Z-hop included; refuse one above the machine's.
+
+    Parameters
+    ----------
+    settings
+        ``machine.max_height_mm``, ``retraction.z_hop_mm`` and, without ``top_z_mm``, the
+        layers of ``print``.
+    top_z_mm
+        The top of the last layer; by default that of the layers the settings make.
+
+    Raises
+    ------
+    PlacementError
+        Z would exceed ``machine.max_height_mm``.
+    """
     if top_z_mm is None:
         top_z_mm = max((z for z, _ in layer_heights_mm(settings.print)), default=0.0)
     top = top_z_mm + settings.retraction.z_hop_mm
-    if top > m.max_height_mm + tol:
+    limit = settings.machine.max_height_mm
+    if top > limit + 1e-6:
         raise PlacementError(
-            f"the print reaches Z{top:.2f} mm, above machine.max_height_mm ({m.max_height_mm:g} mm)"
+            f"the print reaches Z{top:.2f} mm, above machine.max_height_mm ({limit:g} mm)"
         )
-    return Placement(
-        off_x=x1 if pl.mirror else x0,
-        sign_x=-1.0 if pl.mirror else 1.0,
-        off_y=y0,
-        mirror=pl.mirror,
-        top_z=top,
-    )
+    return top

@@ -14,6 +14,7 @@ from typing import Any
 
 from ..config import Settings
 from ..errors import ConfigError
+from .placement import check_height
 
 __all__ = [
     "check_settings",
@@ -120,14 +121,15 @@ def template_values(settings: Settings, layers: int, name: str) -> dict[str, Any
 def check_settings(settings: Settings) -> None:
     """Refuse what the writer would refuse, before the expensive stages run.
 
-    Temperatures and the start/end templates (placement needs the painting's
-    size and is checked by the writer).
+    Temperatures, the start/end templates and the print's height (where the painting
+    lands needs its size: the print grid is checked as soon as it is sized).
 
     Raises
     ------
-    ConfigError
+    ConfigError, PlacementError
     """
     check_temperatures(settings)
+    check_height(settings)
     values = template_values(settings, settings.print.layers, "")
     m = settings.machine
     render_template(m.start_gcode, values, "machine.start_gcode", m.max_temp_c)

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..config import Settings
 from ..errors import PlacementError
-from ..gcode.placement import PRIME_KEEP_OUT_MM, fit_on_bed
+from ..gcode.placement import PRIME_KEEP_OUT_MM, check_footprint
 from .io import PAINT_ALPHA, LoadedImage
 
 __all__ = ["MAX_GRID_CELLS", "GridSpec", "grid_spec", "resample"]
@@ -51,7 +51,7 @@ def grid_spec(source_size: tuple[int, int], settings: Settings) -> GridSpec:
     ------
     PlacementError
         If the painting does not fit the bed where it is placed
-        (:func:`~..gcode.placement.fit_on_bed`), is smaller than 2×2 cells, or has
+        (:func:`~..gcode.placement.check_footprint`), is smaller than 2×2 cells, or has
         more than :data:`MAX_GRID_CELLS` cells.
     """
     w_px, h_px = source_size
@@ -94,7 +94,7 @@ def grid_spec(source_size: tuple[int, int], settings: Settings) -> GridSpec:
         )
     # Where it lands, checked now: a painting the writer would refuse is refused before
     # its colours are planned (a minute on a Raspberry Pi), not after.
-    fit_on_bed(spec.width_mm, spec.height_mm, settings)
+    check_footprint(spec.width_mm, spec.height_mm, settings)
     return spec
 
 
