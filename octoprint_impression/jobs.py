@@ -132,16 +132,23 @@ def preview_job(request: dict[str, Any], progress: Any) -> dict[str, Any]:
     # Nothing else kept stays beside what this preview makes: on a Raspberry Pi the
     # worker should never hold two pictures.
     RECENT_PLANS.clear()
-    result = preview(
-        image,
-        settings,
-        progress=progress,
-        source_name=request.get("source_name"),
-        predict=True,
-        compare_intents=bool(request.get("compare_intents")),
-        on_part=on_part,
-        known=known,
-    )
+    try:
+        result = preview(
+            image,
+            settings,
+            progress=progress,
+            source_name=request.get("source_name"),
+            predict=True,
+            compare_intents=bool(request.get("compare_intents")),
+            on_part=on_part,
+            known=known,
+        )
+    except BaseException:
+        # A preview cancelled for a newer one (the tab's slider) leaves the picture it
+        # started from for that one: it is held in memory for this preview anyway.
+        if known is not None and picture_key(image) == picture:
+            RECENT_PLANS.keep(picture, known)
+        raise
     if picture is not None and picture_key(image) == picture:
         if result.known is not None:
             RECENT_PLANS.keep(picture, result.known)

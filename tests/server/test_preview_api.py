@@ -197,6 +197,39 @@ def test_a_newer_preview_of_a_file_replaces_the_waiting_one(
     assert _wait_job(server, newest)["status"] == "done"
 
 
+def test_a_cancelled_preview_leaves_the_kept_picture_to_the_next(
+    octoprint_server: OctoPrintServer, tmp_path: Path
+) -> None:
+    """The tab's colour count moved twice: the first new preview is cancelled while it
+    runs, and the second still starts from the picture the first preview segmented."""
+    server = octoprint_server
+    server.upload(photograph(tmp_path / "kept.png", size=(900, 900)), name="preview/kept.png")
+
+    def start(k: int) -> str:
+        overrides = {"placement.width_mm": 150, "image.k": k}
+        r = _post(
+            server, {"command": "preview", "path": "preview/kept.png", "overrides": overrides}
+        )
+        assert r.status_code == 202, r.text
+        return r.json()["job"]
+
+    first = _wait_job(server, start(6))
+    assert first["status"] == "done" and "superpixels" in first["result"]["times_s"]
+    cancelled = start(4)
+    running = server.wait_for(
+        lambda: (body := server.api(
+            "GET", "/api/plugin/impression", key=server.user_key, params={"job": cancelled}
+        ).json())["progress"] > 0.3 and body,
+        timeout=60, interval=0.1,
+    )  # fmt: skip
+    assert running and running["status"] == "running", running
+    _post(server, {"command": "cancel_preview", "job": cancelled})
+    assert _wait_job(server, cancelled)["status"] == "cancelled"
+    last = _wait_job(server, start(5))
+    assert last["status"] == "done", last
+    assert "superpixels" not in last["result"]["times_s"]  # no second SLIC pass
+
+
 def test_a_preview_compares_both_rendering_intents(
     octoprint_server: OctoPrintServer, photo_png: Path
 ) -> None:
