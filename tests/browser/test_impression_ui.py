@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import base64
 import re
-import time
 import uuid
 from pathlib import Path
 from typing import Any
@@ -18,7 +17,6 @@ import pytest
 
 from harness import screenshot
 from harness.browser import choose_image, login, open_settings, open_tab, wait_for_ui
-from harness.server_helpers import slicing_outcome
 from harness.ui_helpers import docs_screenshot, plugin_settings, save_plugin_settings
 
 SLICE_TIMEOUT_MS = 120_000
@@ -580,30 +578,43 @@ def test_a_gcode_name_octoprint_sanitises_still_ends_the_slice(
     # OctoPrint stores "odd?name.gcode" as "oddname.gcode": its events carry that name.
     typed = "late?name" if answer_late else "odd?name"
     stored = typed.replace("?", "") + ".gcode"
+    choose_image(page, uploaded_image)
+    held: list[str] = []
     if answer_late:
-        # The slice's answer held back until the slice has ended, as on a slow network
-        # beside a slice answered from its preview: its end event reaches the tab first.
+        # The slice's answer held back until its end event has reached the page, as on a
+        # slow network beside a slice answered from its preview.
+        page.evaluate(
+            "() => { window.slicingDone = []; OctoPrint.socket.onMessage('event', (m) => {"
+            " if (m.data.type === 'SlicingDone') window.slicingDone.push(m.data.payload.gcode);"
+            " }); }"
+        )
+
         def hold_answer(route: Any) -> None:
             if route.request.method != "POST":
                 route.continue_()
                 return
             response = route.fetch()
-            outcome = slicing_outcome(octoprint_server, stored)
-            assert outcome["status"] == "done", outcome
-            time.sleep(1.0)  # the event's way through the socket
-            route.fulfill(response=response)
+            try:
+                page.wait_for_function(
+                    "(name) => window.slicingDone.includes(name)", arg=stored, timeout=60_000
+                )
+                held.append(stored)
+            finally:
+                route.fulfill(response=response)
 
         page.route("**/api/files/local/**", hold_answer)
-    choose_image(page, uploaded_image)
-    page.fill("#impression_job_width", "40")
-    page.dispatch_event("#impression_job_width", "change")
-    page.fill("#impression_gcode_name", typed)
-    page.click(".impression-slice-button")
-    done = page.locator(".impression-slice .alert-success")
-    done.wait_for(timeout=SLICE_TIMEOUT_MS)
-    assert stored in done.inner_text()
-    assert octoprint_server.file_info(stored) is not None
-    page.unroute("**/api/files/local/**")
+    try:
+        page.fill("#impression_job_width", "40")
+        page.dispatch_event("#impression_job_width", "change")
+        page.fill("#impression_gcode_name", typed)
+        page.click(".impression-slice-button")
+        done = page.locator(".impression-slice .alert-success")
+        done.wait_for(timeout=SLICE_TIMEOUT_MS)
+        assert stored in done.inner_text()
+        assert octoprint_server.file_info(stored) is not None
+        assert held == ([stored] if answer_late else [])
+    finally:
+        page.unroute("**/api/files/local/**")
 
 
 def test_slice_and_print_from_preview_tab_prints_on_the_virtual_printer(

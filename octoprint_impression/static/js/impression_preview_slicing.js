@@ -129,7 +129,8 @@
 
         self.slice = function (andPrint) {
             if (!self.enableSlice()) return;
-            endedMeanwhile = {};
+            // this request's own: a late answer to an earlier one must not take it
+            var pending = (endedMeanwhile = {});
             var target = self._gcodeTarget();
             self.sliceError(undefined);
             self.sliceMessage(undefined);
@@ -145,15 +146,16 @@
                     print: andPrint === true
                 })
                 .done(function (body) {
+                    if (endedMeanwhile !== pending) return; // another slice started since
+                    endedMeanwhile = null;
                     // OctoPrint may store it under a sanitised name ("a?.gcode" as "a.gcode"),
                     // which its slicing events then carry
-                    var ended = endedMeanwhile;
-                    endedMeanwhile = null;
                     if (!body || !body.path || !self.slicing()) return;
                     self.sliceTarget(body.path);
-                    if (ended && ended[body.path]) ended[body.path]();
+                    if (pending[body.path]) pending[body.path]();
                 })
                 .fail(function (xhr) {
+                    if (endedMeanwhile !== pending) return;
                     endedMeanwhile = null;
                     self.slicing(false);
                     self.sliceError(UI.errorText(xhr));
