@@ -6,13 +6,13 @@
 #      so a module's fixtures and its order stay as they are, and the browser files in
 #      JOBS/2 groups of one worker each, so one Chromium per group renders at a time; each
 #      worker has its own OctoPrint server);
-#   2. the `serial` tests alone: they count the machine's worker processes and temporary
-#      G-code files;
+#   2. the `serial` tests alone: a 50-megapixel picture, slices at once and a server
+#      stopped mid-slice, with the workers' memory measured;
 #   3. the `firmware` tests, in one process: Marlin's simulator keeps both cores busy and
 #      misses its timing when much else runs beside it.
 #
 # BESIDE_MAIN, when set, is a command run beside part 1 (the Makefile's default: the version
-# runs, one at a time), waited for before part 2 (whose tests would count its processes);
+# runs, one at a time), waited for before part 2 (whose tests would measure beside it);
 # BESIDE_FIRMWARE likewise beside part 3 (VERSIONS_BESIDE_FIRMWARE=yes).  Its failure fails
 # the script, after the parts have run.
 #

@@ -24,23 +24,32 @@ from harness.server_helpers import (
     job_dirs,
     photograph,
     preview_outcome,
+    server_pid,
     slicing_outcome,
     slicing_state,
 )
 
-# Counts every worker process on the machine and OctoPrint's temporary G-code files: another
-# test's server beside it would be counted too (scripts/test_suite.sh runs these alone).
+# Alone (scripts/test_suite.sh runs these by themselves): a 50-megapixel picture, slices at
+# once and a server stopped mid-slice load the machine, and the workers' memory is measured.
 pytestmark = pytest.mark.serial
 
 #: A 1 GB Raspberry Pi, less what OctoPrint itself needs.
 PI_BUDGET_MB = 800
 
 
-def _worker_pids() -> set[int]:
+def _worker_pids(server: OctoPrintServer) -> set[int]:
+    """This server's worker processes (other tests' servers run theirs beside it)."""
     out = set()
-    for proc in psutil.process_iter(["cmdline"]):
-        if "octoprint_impression.worker" in " ".join(proc.info["cmdline"] or ()):
-            out.add(proc.pid)
+    try:
+        children = psutil.Process(server_pid(server)).children(recursive=True)
+    except psutil.Error:
+        return out
+    for proc in children:
+        try:
+            if "octoprint_impression.worker" in " ".join(proc.cmdline()):
+                out.add(proc.pid)
+        except psutil.Error:
+            continue
     return out
 
 
@@ -54,16 +63,17 @@ def _complete_gcode(server: OctoPrintServer, path: str) -> None:
 
 
 class PeakRss:
-    """Polls the resident memory of every Impression worker until stopped."""
+    """Polls the resident memory of the server's Impression workers until stopped."""
 
-    def __init__(self) -> None:
+    def __init__(self, server: OctoPrintServer) -> None:
+        self.server = server
         self.peak_mb = 0.0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._poll, daemon=True)
 
     def _poll(self) -> None:
         while not self._stop.is_set():
-            for pid in _worker_pids():
+            for pid in _worker_pids(self.server):
                 try:
                     rss = psutil.Process(pid).memory_info().rss / 2**20
                 except psutil.Error:
@@ -87,7 +97,7 @@ def test_a_50_megapixel_upload_slices_and_previews_within_a_pi_s_memory(
     server = octoprint_server
     big = corpus.photo_50mp(tmp_path / "fifty.jpg")
     server.upload(big, name="limits/fifty.jpg")
-    with PeakRss() as rss:
+    with PeakRss(server) as rss:
         r = server.slice(
             "limits/fifty.jpg", gcode="fifty.gcode", **{"profile.placement.width_mm": 40}
         )
@@ -120,7 +130,7 @@ def test_two_slices_and_a_preview_while_printing(
     octoprint_server: OctoPrintServer, tmp_path: Path
 ) -> None:
     server = octoprint_server
-    workers_before = _worker_pids()
+    workers_before = _worker_pids(server)
     dirs_before = job_dirs(server)
     photo = photograph(tmp_path / "astro.png", size=(160, 160))
     server.upload(photo, name="conc/astro.png")
@@ -151,13 +161,15 @@ def test_two_slices_and_a_preview_while_printing(
         server.cancel_job(timeout_s=30)
     assert job_dirs(server) <= dirs_before
     # At most the warm preview child stays (idle, kept for the next preview).
-    extra = server.wait_for(lambda: len(_worker_pids() - workers_before) <= 1 and True, timeout=15)
-    assert extra, _worker_pids() - workers_before
+    extra = server.wait_for(
+        lambda: len(_worker_pids(server) - workers_before) <= 1 and True, timeout=15
+    )
+    assert extra, _worker_pids(server) - workers_before
 
 
 def test_cancel_one_of_two_slices(octoprint_server: OctoPrintServer, tmp_path: Path) -> None:
     server = octoprint_server
-    workers_before = _worker_pids()
+    workers_before = _worker_pids(server)
     big = photograph(tmp_path / "big.png", size=(1000, 1000))
     server.upload(big, name="conc2/big.png")
     for name in ("keep.gcode", "drop.gcode"):
@@ -173,8 +185,8 @@ def test_cancel_one_of_two_slices(octoprint_server: OctoPrintServer, tmp_path: P
     assert slicing_outcome(server, "conc2/keep.gcode", timeout=180)["status"] == "done"
     _complete_gcode(server, "conc2/keep.gcode")
     assert server.file_info("conc2/drop.gcode") is None
-    assert server.wait_for(lambda: _worker_pids() <= workers_before, timeout=15), (
-        _worker_pids() - workers_before
+    assert server.wait_for(lambda: _worker_pids(server) <= workers_before, timeout=15), (
+        _worker_pids(server) - workers_before
     )
 
 
