@@ -131,3 +131,30 @@ def test_grid_mixes_outside_the_palette_feed_the_fit():
     assert after.mean() < 0.6 * before.mean()
     with pytest.raises(ConfigError, match="no mix named"):
         refit_palette(palette, {grid[0].name: tuple(lab[0])})  # not in the palette, not extra
+
+
+def test_measurements_read_from_the_wrong_squares_are_refused_not_refitted():
+    # A gamut card read one square off (a photo whose first corner was missed): each
+    # colour is its neighbour's.  The refit would turn an inlet into another colour, so it
+    # is refused with what to check; the same card read right refits.
+    palette = dataclasses.replace(Settings().palette, mixes=())
+    grid = gamut_mixes(palette, 0.25)
+    lab = np.array([predict_lab(palette, m.ratios) for m in grid])  # filaments as typed
+    right = {m.name: tuple(v) for m, v in zip(grid, lab)}
+    assert refit_palette(palette, right, extra_mixes=grid).mean_after < 3
+    shifted = {m.name: tuple(v) for m, v in zip(grid, np.roll(lab, 1, axis=0))}
+    with pytest.raises(ConfigError, match=r"would make inlet \w+ .* another colour") as err:
+        refit_palette(palette, shifted, extra_mixes=grid)
+    assert "corners" in str(err.value)
+
+
+def test_a_naively_typed_filament_colour_is_still_refitted():
+    # Pure green typed for a grass-green filament (ΔE00 40 apart) is how users type.
+    palette = dataclasses.replace(
+        Settings().palette,
+        inlets=(dataclasses.replace(Settings().palette.inlets[0], color="#00ff00"),)
+        + Settings().palette.inlets[1:],
+    )
+    result = refit_palette(palette, {"C": "#347644"})
+    assert result.inlets[0]["after_hex"] != "#00ff00"
+    assert result.mixes[0]["after_delta_e00"] < 2.0

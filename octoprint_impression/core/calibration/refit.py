@@ -34,7 +34,7 @@ from ..mixing import DEFAULT_MODEL, predict_lab_linear
 from ..palette import predict_lab
 from .typed import as_lab, uncalibrated
 
-__all__ = ["RefitResult", "model_lab", "refit_palette"]
+__all__ = ["MAX_INLET_MOVE_DE00", "RefitResult", "model_lab", "refit_palette"]
 
 
 def model_lab(inlet_linear: np.ndarray, ratios: np.ndarray) -> np.ndarray:
@@ -94,6 +94,11 @@ class RefitResult:
 _LO = 1e-3
 #: ΔE00 below which a refitted inlet colour counts as unchanged.
 _UNMOVED_DE00 = 0.5
+#: ΔE00 beyond which a refit that moves an inlet from its typed colour is refused.  A
+#: filament prints far from a naively typed colour (pure ``#00ff00`` for a grass green
+#: ``#347644`` is 40), but this far it is another colour altogether: measurements read from
+#: the wrong squares, as from a photo whose card corner was missed.
+MAX_INLET_MOVE_DE00 = 50.0
 
 
 def _to_params(linear: np.ndarray) -> np.ndarray:
@@ -153,6 +158,21 @@ def _mix_rows(
     return rows, before_all, after_all
 
 
+def _refuse_another_colour(palette: PaletteParams, hexes: list[str], shift: np.ndarray) -> None:
+    """Refuse a refit that would turn an inlet into another colour altogether."""
+    worst = int(np.argmax(shift))
+    if shift[worst] <= MAX_INLET_MOVE_DE00:
+        return
+    inlet = palette.inlets[worst]
+    raise ConfigError(
+        "measured colours",
+        f"they would make inlet {inlet.name} ({inlet.color}) print as {hexes[worst]}, "
+        f"ΔE00 {shift[worst]:.0f} away: another colour, not the same filament. Check that "
+        "the photo was read from the card's corners (pick them by hand if not), that each "
+        "colour belongs to its square, and the inlet's colour; or store without the refit",
+    )
+
+
 def refit_palette(
     palette: PaletteParams,
     measured: Mapping[str, str | Sequence[float]] | None = None,
@@ -184,7 +204,8 @@ def refit_palette(
     Raises
     ------
     ConfigError
-        No measured mix, or an unknown name / unreadable colour.
+        No measured mix, an unknown name / unreadable colour, or measurements that would
+        move an inlet more than :data:`MAX_INLET_MOVE_DE00` from its typed colour.
     """
     by_name = {m.name: m for m in extra_mixes}
     by_name.update({m.name: m for m in palette.mixes})
@@ -213,7 +234,9 @@ def refit_palette(
     # An inlet the measurements did not move (by less than a just-noticeable
     # difference) keeps the colour the user typed, not a rounding of it.
     fitted_lab = color.srgb_to_lab(np.array([color.hex_to_rgb(h) for h in hexes]))
-    moved = color.delta_e00(fitted_lab, typed_lab) >= _UNMOVED_DE00
+    shift = color.delta_e00(fitted_lab, typed_lab)
+    _refuse_another_colour(palette, hexes, shift)
+    moved = shift >= _UNMOVED_DE00
     hexes = [h if m else i.color for h, m, i in zip(hexes, moved, palette.inlets)]
     new_palette = dataclasses.replace(
         palette,
