@@ -69,6 +69,19 @@ def test_a_gamut_card_beyond_marlins_virtual_tools_prints_in_place(tmp_path, cap
     assert capsys.readouterr().out.startswith(f"{out}: gamut")
 
 
+def test_a_gamut_card_beyond_the_virtual_tools_of_marlin_vtools_is_written_in_place(tmp_path):
+    """marlin-vtools keeps one virtual tool per mix, and 66 gamut mixes exceed Marlin's 16:
+    the card is written with each mix set into T0 instead, and says so."""
+    out = tmp_path / "gamut.gcode"
+    args = ["calibrate", "swatches", "--gamut", "0.1", "--set", "machine.dialect=marlin-vtools"]
+    assert main([*args, "-o", str(out)]) == 0
+    text = out.read_text()
+    selections = {sel for _, sel in read_gcode(text).mix_commands()}
+    assert len(selections) == 66 and all(s.startswith("M164 S0 ") for s in selections)
+    assert {ln.split(";")[0].strip() for ln in text.splitlines() if ln.startswith("T")} <= {"T0"}
+    assert ";CALIBRATION: written marlin-inplace: 66 squares are more than the 16" in text
+
+
 def test_settings_and_overrides_reach_the_print(tmp_path):
     settings = tmp_path / "printer.json"
     settings.write_text(json.dumps({"machine": {"dialect": "kalico"}}))
@@ -88,11 +101,6 @@ def test_settings_and_overrides_reach_the_print(tmp_path):
         (["switch", "--mixes", "C"], "--mixes: give two mix names"),
         (["swatches", "--set", "machine.bed_width_mm=20"], "does not fit"),
         (["swatches", "--settings", "{missing}"], "cannot read settings file"),
-        # marlin-vtools keeps one virtual tool per mix: 66 gamut mixes exceed Marlin's 16.
-        (
-            ["swatches", "--gamut", "0.1", "--set", "machine.dialect=marlin-vtools"],
-            "virtual tools",
-        ),
         (["swatches", "--set", "image.k=99"], "image.k: must be at most 16"),
     ],
 )

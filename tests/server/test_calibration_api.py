@@ -80,6 +80,34 @@ def test_each_job_lands_in_the_file_list_with_its_analysis(
     assert "G1" in gcode and ("SWATCH" in gcode or kind not in ("swatches", "gamut"))
 
 
+def test_the_gamut_card_of_four_inlets_prints_on_marlin_virtual_tools(
+    octoprint_server: OctoPrintServer,
+) -> None:
+    """35 squares, more than Marlin's 16 virtual tools: the recommended first print is
+    written with each mix set into T0 rather than refused."""
+    server = octoprint_server
+    stored = plugin_settings(server)
+    before = {"palette": stored["palette"], "machine": {"dialect": stored["machine"]["dialect"]}}
+    inlets = [{"name": n, "color": c} for n, c in
+              (("Navy", "#112233"), ("Magenta", "#e0007a"), ("Yellow", "#ffe000"),
+               ("White", "#fafafa"))]  # fmt: skip
+    palette = {"inlets": inlets, "mixes": [{"name": "W", "ratios": [0, 0, 0, 1]}]}
+    r = server.api("POST", "/api/settings", json={"plugins": {"impression": {
+        "palette": palette, "machine": {"dialect": "marlin-vtools"}}}})  # fmt: skip
+    assert r.status_code == 200, r.text
+    try:
+        r = command(server, command="calibration_job", kind="gamut")
+        assert r.status_code == 200, r.text
+        summary = r.json()["key"]["summary"]
+        assert summary["squares"] == 35 and summary["dialect"] == "marlin-inplace"
+        gcode = server.download(r.json()["path"]).decode()
+        tools = {ln.split(";")[0].strip() for ln in gcode.splitlines() if ln.startswith("T")}
+        assert tools <= {"T0"} and gcode.count("M164 S0") >= 35
+    finally:
+        r = server.api("POST", "/api/settings", json={"plugins": {"impression": before}})
+        assert r.status_code == 200, r.text
+
+
 def test_the_swatch_card_key_names_every_palette_mix(octoprint_server: OctoPrintServer) -> None:
     names = [m["name"] for m in plugin_settings(octoprint_server)["palette"]["mixes"]]
     body = command(octoprint_server, command="calibration_job", kind="swatches").json()

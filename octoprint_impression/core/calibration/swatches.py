@@ -24,9 +24,9 @@ import numpy as np
 
 from .. import color
 from ..colorplan.model import NO_PAINT, ColorPlan
-from ..config import Mix, Settings
+from ..config import MARLIN_INPLACE, MARLIN_VTOOLS, Mix, Settings
 from ..errors import ConfigError, PlacementError
-from ..gcode.dialects import get_dialect
+from ..gcode.dialects import MARLIN_MIXING_VIRTUAL_TOOLS, get_dialect
 from ..image.color_order import color_order
 from ..palette import gamut_mixes, gamut_size, plan_mixes, predict_lab
 from ..toolpath.planner import plan_toolpath
@@ -309,6 +309,8 @@ def swatch_card(
         cells[r0:r1, c0:c1] = sq.index
         card_mixes.append(by_key[(sq.name, tuple(round(r, 6) for r in sq.ratios))])
     planned = plan_mixes(settings.palette, card_mixes)
+    dialect = settings.machine.dialect
+    eff = _within_the_tools(eff, len(planned))
     get_dialect(planned, eff)  # too many mixes for the firmware: refuse before planning
     plan = ColorPlan(
         cells=cells,
@@ -327,6 +329,11 @@ def swatch_card(
         f"CALIBRATION: {kind} card, {len(layout.squares)} squares of {layout.square_mm:g} mm, "
         f"gap {layout.gap_mm:g} mm, {layers} layers, {layout.columns} per row from the back left",
     ]
+    if eff.machine.dialect != dialect:
+        comments.append(
+            f"CALIBRATION: written {eff.machine.dialect}: {len(planned)} squares are more "
+            f"than the {MARLIN_MIXING_VIRTUAL_TOOLS} virtual tools of {dialect}"
+        )
     for sq in layout.squares:
         entry = sq.to_dict()
         entry["bed_mm"] = bed_box(transform, *sq.box_mm)
@@ -340,8 +347,23 @@ def swatch_card(
         "card_mm": [layout.width_mm, layout.height_mm],
         "layers": layers,
         "layout": layout.to_dict(),
+        "dialect": eff.machine.dialect,
     }
     return CalibrationJob(kind, toolpath, eff, tuple(key), tuple(comments), summary)
+
+
+def _within_the_tools(settings: Settings, mixes: int) -> Settings:
+    """The settings a card of ``mixes`` squares is written with.
+
+    Marlin holds 16 virtual tools by default, and a full-gamut card of four inlets has 35
+    squares.  Every Marlin mixing firmware also takes each mix set into T0 before its square
+    (the marlin-inplace dialect), so such a card is written that way rather than refused;
+    the paintings keep the dialect the user chose.
+    """
+    m = settings.machine
+    if m.dialect != MARLIN_VTOOLS or m.first_vtool + mixes <= MARLIN_MIXING_VIRTUAL_TOOLS:
+        return settings
+    return dataclasses.replace(settings, machine=dataclasses.replace(m, dialect=MARLIN_INPLACE))
 
 
 def check_gamut_fits(settings: Settings, step: float, square_mm: float, gap_mm: float) -> None:
@@ -385,9 +407,10 @@ def gamut_card(
 ) -> CalibrationJob:
     """The full-gamut card: one square per ratio on a grid of ``step``.
 
-    ``step`` 0.25 gives 15 squares for three inlets (Marlin's virtual tools
-    hold 16 mixes by default; the writer refuses more).  A grid ratio equal
-    to a palette mix *is* that mix (its name and measurement are kept).
+    ``step`` 0.25 gives 15 squares for three inlets, 35 for four (with
+    marlin-vtools, a card of more squares than Marlin's 16 virtual tools is
+    written in place).  A grid ratio equal to a palette mix *is* that mix (its
+    name and measurement are kept).
 
     Raises
     ------
