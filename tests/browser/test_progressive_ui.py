@@ -104,6 +104,37 @@ def test_pressing_preview_again_cancels_it(
     assert not page.locator("img.impression-predicted").is_visible()
 
 
+def test_cancel_pressed_before_the_server_answers_cancels_the_preview(
+    page: Any, octoprint_server: Any, photo_name: str
+) -> None:
+    """The preview's answer (its job id) held back, as a cold worker or a slow network
+    does for seconds: Cancel pressed meanwhile still cancels the job once it is known."""
+    jobs: list[str] = []
+
+    def hold_answer(route: Any) -> None:
+        body = route.request.post_data or ""
+        if route.request.method != "POST" or '"command":"preview"' not in body.replace(" ", ""):
+            route.continue_()
+            return
+        response = route.fetch()
+        jobs.append(response.json()["job"])
+        page.click(".impression-preview-button")  # Cancel, before the tab knows the job
+        route.fulfill(response=response)
+
+    _choose(page, photo_name, "170")
+    page.route("**/api/plugin/impression", hold_answer)
+    try:
+        page.click(".impression-preview-button")
+        error = page.locator(".impression-error")
+        error.wait_for(state="visible", timeout=60_000)
+        assert "cancelled" in error.inner_text()
+    finally:
+        page.unroute("**/api/plugin/impression")
+    assert len(jobs) == 1
+    status = octoprint_server.api("GET", "/api/plugin/impression", params={"job": jobs[0]})
+    assert status.json()["status"] == "cancelled", status.json()
+
+
 def test_the_file_lists_preview_button_pressed_twice_starts_one_preview(
     page: Any, octoprint_server: Any, photo_name: str
 ) -> None:

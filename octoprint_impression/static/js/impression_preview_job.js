@@ -62,6 +62,7 @@
             // a preview still running is not wanted any more: it would hold the worker
             if (self.running()) self.cancelPreview();
             var started = (self._started = {path: path, overrides: overrides});
+            self._cancelOnStart = undefined;
             self._stopPolling();
             self.error(undefined);
             self.running(true);
@@ -73,6 +74,11 @@
                 .preview(path, overrides, {compare_intents: true})
                 .done(function (data) {
                     if (started === self._started) {
+                        if (self._cancelOnStart === started && data && data.job) {
+                            if (data.status !== "done") {
+                                OctoPrint.plugins.impression.cancelPreview(data.job);
+                            }
+                        }
                         self._onJobState(data, path);
                     } else if (data && data.job && data.status !== "done") {
                         OctoPrint.plugins.impression.cancelPreview(data.job); // replaced
@@ -87,8 +93,12 @@
 
         self.cancelPreview = function () {
             var job = self.jobId();
-            if (!job) return;
-            OctoPrint.plugins.impression.cancelPreview(job);
+            if (job) {
+                OctoPrint.plugins.impression.cancelPreview(job);
+            } else if (self.running()) {
+                // asked before the server answered with the job: cancelled once it does
+                self._cancelOnStart = self._started;
+            }
         };
 
         self._onJobState = function (data, path) {
