@@ -87,6 +87,15 @@ def test_swatch_card_measured_colour_and_ladder_row(
     assert row.locator(".impression-cal-color").input_value() == "lab(50, 10, -20)"
     live = row.locator(".impression-cal-live").evaluate("e => getComputedStyle(e).backgroundColor")
     assert live.startswith("rgb(") and live != "rgba(0, 0, 0, 0)"
+    # An entry that is not a colour beside it: nothing is stored, and the notice says which.
+    other = page.locator(f'{SECTION} .impression-cal-measure tr[data-mix="{mixes[1]}"]')
+    other.locator(".impression-cal-color").fill("#12345")
+    page.click(f"{SECTION} .impression-cal-store")
+    notice = page.locator(".ui-pnotify", has_text="Measured colours not stored")
+    notice.wait_for(timeout=10_000)
+    assert f"{mixes[1]} (" in notice.inner_text()
+    assert plugin_settings(octoprint_server)["palette"]["mixes"][0]["measured_color"] is None
+    other.locator(".impression-cal-color").fill("")
     page.click(f"{SECTION} .impression-cal-store")
     octoprint_server.wait_for(
         lambda: (

@@ -422,6 +422,11 @@ $(function () {
         });
 
         self.storeMeasured = function () {
+            // an entry that is not a colour is not left out without a word
+            var invalid = _.filter(self.mixes(), function (m) {
+                return !!m.inputError();
+            });
+            if (invalid.length) return UI.notifyNotColours(invalid);
             var colors = {};
             var squares = [];
             _.each(self.mixes(), function (m) {

@@ -414,6 +414,29 @@
 
     // ------------------------------------------------------------ calibration
 
+    /** Nothing stored: say which measured-colour rows (``name``, ``inputError()``) are not
+     * colours. */
+    UI.notifyNotColours = function (rows) {
+        var text = _.sprintf(
+            ngettext(
+                "%(count)d entry is not a colour: %(entries)s. Correct or clear it, then store again.",
+                "%(count)d entries are not colours: %(entries)s. Correct or clear them, then store again.",
+                rows.length
+            ),
+            {
+                count: rows.length,
+                entries: _.map(rows, function (m) {
+                    return m.name + " (" + m.inputError() + ")";
+                }).join("; ")
+            }
+        );
+        new PNotify({
+            title: gettext("Measured colours not stored"),
+            text: _.escape(text),
+            type: "error"
+        });
+    };
+
     /** The refit's outcome (core.calibration's refit report), one sentence. */
     UI.refitText = function (refit) {
         return _.sprintf(
