@@ -92,7 +92,7 @@ def _plans(page: Any) -> dict[str, dict[str, Any]]:
     return out
 
 
-FIGURES = re.compile(r"Mean ΔE00 (\d+(?:\.\d)?) · lightness r (-?\d(?:\.\d+)?) · (\d) mixes")
+FIGURES = re.compile(r"Mean ΔE00 (\d+(?:\.\d)?) · lightness r (-?\d(?:\.\d+)?) · (\d+) mix(?:es)?")
 
 
 def test_both_intents_plans_with_their_figures_and_slice_uses_the_chosen(

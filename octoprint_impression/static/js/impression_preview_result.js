@@ -63,7 +63,11 @@
                     png: p.plan_png,
                     chosen: p.intent === chosen,
                     figures: _.sprintf(
-                        gettext("Mean ΔE00 %(delta)s · lightness r %(r)s · %(mixes)s mixes"),
+                        ngettext(
+                            "Mean ΔE00 %(delta)s · lightness r %(r)s · %(mixes)s mix",
+                            "Mean ΔE00 %(delta)s · lightness r %(r)s · %(mixes)s mixes",
+                            p.mixes
+                        ),
                         {
                             delta: UI.formatNumber(p.mean_delta_e00, 1),
                             r: UI.formatNumber(p.lightness_r, 2),
