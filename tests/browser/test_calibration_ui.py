@@ -90,12 +90,14 @@ def test_swatch_card_measured_colour_and_ladder_row(
     # An entry that is not a colour beside it: nothing is stored, and the notice says which.
     other = page.locator(f'{SECTION} .impression-cal-measure tr[data-mix="{mixes[1]}"]')
     other.locator(".impression-cal-color").fill("#12345")
+    row.locator(".impression-cal-color").fill("")  # that entry alone: Store still answers
     page.click(f"{SECTION} .impression-cal-store")
     notice = page.locator(".ui-pnotify", has_text="Measured colours not stored")
     notice.wait_for(timeout=10_000)
     assert f"{mixes[1]} (" in notice.inner_text()
     assert plugin_settings(octoprint_server)["palette"]["mixes"][0]["measured_color"] is None
     other.locator(".impression-cal-color").fill("")
+    row.locator(".impression-cal-color").fill("lab(50, 10, -20)")
     page.click(f"{SECTION} .impression-cal-store")
     octoprint_server.wait_for(
         lambda: (

@@ -92,7 +92,9 @@ def _plans(page: Any) -> dict[str, dict[str, Any]]:
     return out
 
 
-FIGURES = re.compile(r"Mean ΔE00 (\d+(?:\.\d)?) · lightness r (-?\d(?:\.\d+)?) · (\d+) mix(?:es)?")
+FIGURES = re.compile(
+    r"Mean ΔE00 (\d+(?:\.\d)?) · lightness r (-?\d(?:\.\d+)?) · (\d+) (mix(?:es)?)$"
+)
 
 
 def test_both_intents_plans_with_their_figures_and_slice_uses_the_chosen(
@@ -114,6 +116,7 @@ def test_both_intents_plans_with_their_figures_and_slice_uses_the_chosen(
         m = FIGURES.search(plan["figures"])
         assert m, plan["figures"]
         figures[intent] = (float(m[1]), float(m[2]), int(m[3]))
+        assert m[4] == ("mix" if int(m[3]) == 1 else "mixes"), plan["figures"]
         assert plan["colours"] >= 3, plan  # a painted plan, not a placeholder
         assert 0 < figures[intent][0] < 60 and -1 <= figures[intent][1] <= 1
         assert 3 <= figures[intent][2] <= 6

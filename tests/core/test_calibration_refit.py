@@ -142,19 +142,20 @@ def test_measurements_read_from_the_wrong_squares_are_refused_not_refitted():
     lab = np.array([predict_lab(palette, m.ratios) for m in grid])  # filaments as typed
     right = {m.name: tuple(v) for m, v in zip(grid, lab)}
     assert refit_palette(palette, right, extra_mixes=grid).mean_after < 3
-    shifted = {m.name: tuple(v) for m, v in zip(grid, np.roll(lab, 1, axis=0))}
+    shifted = {m.name: tuple(v) for m, v in zip(grid, np.roll(lab, -1, axis=0))}
     with pytest.raises(ConfigError, match=r"would make inlet \w+ .* another colour") as err:
         refit_palette(palette, shifted, extra_mixes=grid)
-    assert "corners" in str(err.value)
+    assert "corners" in str(err.value) and "nothing was stored" in str(err.value)
 
 
-def test_a_naively_typed_filament_colour_is_still_refitted():
-    # Pure green typed for a grass-green filament (ΔE00 40 apart) is how users type.
+@pytest.mark.parametrize("printed", ["#347644", "#1e5a2a"])  # ΔE00 40 and 51 from #00ff00
+def test_a_naively_typed_filament_colour_is_still_refitted(printed):
+    # Pure green typed for a grass- or forest-green filament is how users type.
     palette = dataclasses.replace(
         Settings().palette,
         inlets=(dataclasses.replace(Settings().palette.inlets[0], color="#00ff00"),)
         + Settings().palette.inlets[1:],
     )
-    result = refit_palette(palette, {"C": "#347644"})
+    result = refit_palette(palette, {"C": printed})
     assert result.inlets[0]["after_hex"] != "#00ff00"
     assert result.mixes[0]["after_delta_e00"] < 2.0

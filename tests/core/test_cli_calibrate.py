@@ -79,7 +79,9 @@ def test_a_gamut_card_beyond_the_virtual_tools_of_marlin_vtools_is_written_in_pl
     selections = {sel for _, sel in read_gcode(text).mix_commands()}
     assert len(selections) == 66 and all(s.startswith("M164 S0 ") for s in selections)
     assert {ln.split(";")[0].strip() for ln in text.splitlines() if ln.startswith("T")} <= {"T0"}
-    assert ";CALIBRATION: written marlin-inplace: 66 squares are more than the 16" in text
+    assert (
+        ";CALIBRATION: written marlin-inplace: its 66 squares would need T0..T65, beyond " in text
+    )
 
 
 def test_settings_and_overrides_reach_the_print(tmp_path):

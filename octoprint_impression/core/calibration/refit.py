@@ -94,11 +94,12 @@ class RefitResult:
 _LO = 1e-3
 #: ΔE00 below which a refitted inlet colour counts as unchanged.
 _UNMOVED_DE00 = 0.5
-#: ΔE00 beyond which a refit that moves an inlet from its typed colour is refused.  A
+#: ΔE00 beyond which a refit that moves an inlet from its current colour is refused.  A
 #: filament prints far from a naively typed colour (pure ``#00ff00`` for a grass green
-#: ``#347644`` is 40), but this far it is another colour altogether: measurements read from
-#: the wrong squares, as from a photo whose card corner was missed.
-MAX_INLET_MOVE_DE00 = 50.0
+#: ``#347644`` is 40, for a forest green ``#1e5a2a`` 51), but this far it is another colour
+#: altogether: measurements read from the wrong squares, as from a photo whose card corner
+#: was missed (one such read made a navy inlet ``#03ff7c``, 85 away).
+MAX_INLET_MOVE_DE00 = 60.0
 
 
 def _to_params(linear: np.ndarray) -> np.ndarray:
@@ -167,9 +168,10 @@ def _refuse_another_colour(palette: PaletteParams, hexes: list[str], shift: np.n
     raise ConfigError(
         "measured colours",
         f"they would make inlet {inlet.name} ({inlet.color}) print as {hexes[worst]}, "
-        f"ΔE00 {shift[worst]:.0f} away: another colour, not the same filament. Check that "
-        "the photo was read from the card's corners (pick them by hand if not), that each "
-        "colour belongs to its square, and the inlet's colour; or store without the refit",
+        f"ΔE00 {shift[worst]:.0f} from its current colour: another colour, not the same "
+        "filament. Check that the inlet's colour is the filament's (type it anew if an "
+        "earlier refit moved it), that the photo was read from the card's corners (pick them "
+        "by hand if not) and that each colour belongs to its square; nothing was stored",
     )
 
 
@@ -205,7 +207,7 @@ def refit_palette(
     ------
     ConfigError
         No measured mix, an unknown name / unreadable colour, or measurements that would
-        move an inlet more than :data:`MAX_INLET_MOVE_DE00` from its typed colour.
+        move an inlet more than :data:`MAX_INLET_MOVE_DE00` from its current colour.
     """
     by_name = {m.name: m for m in extra_mixes}
     by_name.update({m.name: m for m in palette.mixes})

@@ -329,11 +329,7 @@ def swatch_card(
         f"CALIBRATION: {kind} card, {len(layout.squares)} squares of {layout.square_mm:g} mm, "
         f"gap {layout.gap_mm:g} mm, {layers} layers, {layout.columns} per row from the back left",
     ]
-    if eff.machine.dialect != dialect:
-        comments.append(
-            f"CALIBRATION: written {eff.machine.dialect}: {len(planned)} squares are more "
-            f"than the {MARLIN_MIXING_VIRTUAL_TOOLS} virtual tools of {dialect}"
-        )
+    comments.extend(_dialect_note(eff, dialect, len(planned)))
     for sq in layout.squares:
         entry = sq.to_dict()
         entry["bed_mm"] = bed_box(transform, *sq.box_mm)
@@ -352,13 +348,26 @@ def swatch_card(
     return CalibrationJob(kind, toolpath, eff, tuple(key), tuple(comments), summary)
 
 
+def _dialect_note(settings: Settings, chosen: str, mixes: int) -> list[str]:
+    """The card's comment when it is written in another dialect than the ``chosen`` one."""
+    if settings.machine.dialect == chosen:
+        return []
+    first = settings.machine.first_vtool
+    return [
+        f"CALIBRATION: written {settings.machine.dialect}: its {mixes} squares would need "
+        f"T{first}..T{first + mixes - 1}, beyond the last virtual tool of Marlin "
+        f"(T{MARLIN_MIXING_VIRTUAL_TOOLS - 1})"
+    ]
+
+
 def _within_the_tools(settings: Settings, mixes: int) -> Settings:
     """The settings a card of ``mixes`` squares is written with.
 
     Marlin holds 16 virtual tools by default, and a full-gamut card of four inlets has 35
-    squares.  Every Marlin mixing firmware also takes each mix set into T0 before its square
-    (the marlin-inplace dialect), so such a card is written that way rather than refused;
-    the paintings keep the dialect the user chose.
+    squares.  Every Marlin mixing firmware also takes each mix set into one tool before its
+    square (the marlin-inplace dialect: ``machine.first_vtool``, T0 by default), so such a
+    card is written that way rather than refused; the paintings keep the dialect the user
+    chose.
     """
     m = settings.machine
     if m.dialect != MARLIN_VTOOLS or m.first_vtool + mixes <= MARLIN_MIXING_VIRTUAL_TOOLS:

@@ -415,9 +415,10 @@ $(function () {
                 });
         };
 
+        // entries to store, those that are not colours too (Store then says which)
         self.changedCount = ko.pureComputed(function () {
             return _.filter(self.mixes(), function (m) {
-                return m.changed();
+                return m.changed() || !!m.inputError();
             }).length;
         });
 

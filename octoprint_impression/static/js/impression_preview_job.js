@@ -54,7 +54,11 @@
 
         /** Whether the preview of ``path`` with these overrides is running. */
         self.runs = function (path, overrides) {
-            return self.running() && _.isEqual(self._started, {path: path, overrides: overrides});
+            return (
+                self.running() &&
+                self._cancelOnStart !== self._started && // not once its cancel is asked for
+                _.isEqual(self._started, {path: path, overrides: overrides})
+            );
         };
 
         /** Start a preview of ``path`` with these overrides (dotted setting names). */
